@@ -1,0 +1,67 @@
+// The controller file (format of jobs/paper/controller.json, schema
+// vtvl.controller/1): NMPC tuning of Table 1, EKF settings, PID+FF gains.
+#pragma once
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "vtvl/types.hpp"
+
+namespace vtvl {
+
+struct NmpcWeights {
+  Vec3 omega{1, 1, 1};            // output weight on body rates
+  Vec3 position{3, 3, 2};         // output weight on NED position
+  Vec3 velocity{2, 2, 2};         // output weight on NED velocity
+  Vec3 input_gimbal{0.1, 1, 1};   // input weight on gimbal commands
+  double input_throttle = 1;      // input weight on throttle (deviation from hover trim)
+  Vec3 rate_gimbal{5, 1, 1};      // input-increment weight on gimbal commands
+  double rate_throttle = 1;       // input-increment weight on throttle
+  double slack = 50;              // weight on eps^2
+};
+
+struct NmpcConfig {
+  double sample_time_s = 0.1;                 // [s]
+  int prediction_horizon = 8;                 // N
+  std::vector<int> control_horizon_blocks{4, 2};  // move blocking
+  NmpcWeights weights;
+  Vec3 omega_abs_max_rad_s{deg2rad(2), deg2rad(15), deg2rad(15)};  // soft [rad/s]
+  double position_down_max_m = 0.0;                                // soft p_down <= this [m]
+  Vec2 velocity_horizontal_abs_max_m_s{2, 2};                      // soft |v_n|, |v_e| [m/s]
+  Vec3 gimbal_abs_max_rad{deg2rad(3), deg2rad(15), deg2rad(15)};   // hard [rad]
+  double throttle_min = 0.5;                  // hard, fraction of max [-]
+  double throttle_max = 1.0;                  // hard, fraction of max [-]
+  Vec3 gimbal_rate_abs_max_rad_s{deg2rad(30), deg2rad(100), deg2rad(100)};  // hard [rad/s]
+  double prediction_gravity_m_s2 = kStandardGravity;  // [m/s^2]
+  int rk4_substeps = 4;                       // per sample
+  std::string solver_method = "sqp";          // "sqp" | "rti"
+  int max_sqp_iterations = 10;
+  double tolerance = 1e-6;                    // KKT residual
+  bool warm_start = true;
+};
+
+struct EkfConfig {
+  double rate_hz = 10;                          // update rate [Hz]
+  std::vector<std::string> process_model_includes;  // effects the EKF models
+};
+
+struct PidGains {
+  Vec3 attitude_kp = Vec3::Zero();     // [1/s^2] per axis on quaternion error
+  Vec3 attitude_ki = Vec3::Zero();
+  Vec3 attitude_kd = Vec3::Zero();
+  Vec3 position_kp = Vec3::Zero();     // [1/s^2]
+  Vec3 position_ki = Vec3::Zero();
+  Vec3 position_kd = Vec3::Zero();
+};
+
+struct ControllerParams {
+  std::string name;
+  NmpcConfig nmpc;
+  EkfConfig ekf;
+  std::optional<PidGains> pid_gains;  // null in the paper's file
+};
+
+ControllerParams load_controller_file(const std::string& path);
+ControllerParams parse_controller_json(const std::string& json_text, const std::string& file_label = "<controller>");
+
+}  // namespace vtvl

@@ -1,0 +1,9 @@
+// Registration functions of the nanobind extension vtvl._core, one per area.
+#pragma once
+#include <nanobind/nanobind.h>
+
+namespace vtvl_py {
+void bind_model(nanobind::module_& m);  // vehicle files, mass properties, f, Jacobians, open-loop sim
+void bind_qp(nanobind::module_& m);     // the sparse interior-point QP solver
+void bind_env(nanobind::module_& m);    // WGS-84, gravity, ISA, MIL-F-8785C wind
+}  // namespace vtvl_py
