@@ -5,7 +5,12 @@ API over it, the CLI (`vtvl ...`), the study runner, the store and reports.
 """
 from vtvl import _core
 from vtvl._core import InputError
+from vtvl.files import load_controller, load_scenario, load_vehicle, load_vehicle_dict
+from vtvl.model import hover_trim, mass_properties, simulate_open_loop, state_names
 
 __version__ = _core.__version__
 
-__all__ = ["InputError", "__version__"]
+__all__ = [
+    "InputError", "__version__", "load_vehicle", "load_vehicle_dict", "load_controller", "load_scenario",
+    "mass_properties", "hover_trim", "simulate_open_loop", "state_names",
+]

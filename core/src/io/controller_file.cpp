@@ -1,0 +1,125 @@
+// Loader of the controller file (vtvl.controller/1).
+#include "io/json_reader.hpp"
+#include "vtvl/controller.hpp"
+
+namespace vtvl {
+
+using io::JsonReader;
+using io::Range;
+
+ControllerParams parse_controller_json(const std::string& json_text, const std::string& file_label) {
+  const io::json doc = io::parse_json_text(json_text, file_label);
+  if (!doc.is_object()) throw InputError(file_label, "", "a controller file must be a JSON object");
+  JsonReader root(doc, file_label, "");
+  io::expect_schema(root, "vtvl.controller/1");
+  ControllerParams c;
+  c.name = root.string("name");
+  root.ignore("notes");
+
+  {
+    JsonReader n = root.object("nmpc");
+    NmpcConfig& m = c.nmpc;
+    m.sample_time_s = n.number("sample_time_s", Range{0, 10, true, false});
+    m.prediction_horizon = n.integer("prediction_horizon", 1, 200);
+    m.control_horizon_blocks = n.integers("control_horizon_blocks", 1, 200);
+    int sum = 0;
+    for (int b : m.control_horizon_blocks) sum += b;
+    if (sum > m.prediction_horizon) n.fail("control_horizon_blocks", "blocks must sum to at most prediction_horizon");
+    n.ignore("control_horizon_note");
+    {
+      JsonReader w = n.object("weights");
+      JsonReader o = w.object("output");
+      m.weights.omega = o.vec3("omega", Range::non_negative());
+      m.weights.position = o.vec3("position", Range::non_negative());
+      m.weights.velocity = o.vec3("velocity", Range::non_negative());
+      o.finish();
+      JsonReader i = w.object("input");
+      m.weights.input_gimbal = i.vec3("gimbal", Range::non_negative());
+      m.weights.input_throttle = i.numbers("throttle", 1, Range::non_negative())[0];
+      i.finish();
+      JsonReader r = w.object("input_rate");
+      m.weights.rate_gimbal = r.vec3("gimbal", Range::non_negative());
+      m.weights.rate_throttle = r.numbers("throttle", 1, Range::non_negative())[0];
+      r.finish();
+      m.weights.slack = w.number("slack", Range::non_negative());
+      w.finish();
+    }
+    {
+      JsonReader o = n.object("output_constraints_soft");
+      m.omega_abs_max_rad_s = o.vec3("omega_abs_max_deg_s", Range::positive()) * (kPi / 180);
+      m.position_down_max_m = o.number("position_down_max_m");
+      m.velocity_horizontal_abs_max_m_s = o.vec2("velocity_horizontal_abs_max_m_s", Range::positive());
+      o.finish();
+    }
+    {
+      JsonReader i = n.object("input_constraints");
+      m.gimbal_abs_max_rad = i.vec3("gimbal_abs_max_deg", Range{0, 90, true, false}) * (kPi / 180);
+      m.throttle_min = i.number("throttle_min_fraction_of_max", Range::unit());
+      m.throttle_max = i.number("throttle_max_fraction_of_max", Range{0, 1, true, false});
+      if (m.throttle_min > m.throttle_max)
+        i.fail("throttle_min_fraction_of_max", "must not exceed throttle_max_fraction_of_max");
+      i.finish();
+    }
+    n.ignore("prediction_model");
+    {
+      JsonReader s = n.object("solver");
+      m.solver_method = s.one_of("method", {"sqp", "rti"});
+      m.max_sqp_iterations = s.integer("max_sqp_iterations", 1, 1000);
+      m.tolerance = s.number("tolerance", Range{0, 1, true, false});
+      m.warm_start = s.boolean("warm_start");
+      s.finish();
+    }
+    {
+      JsonReader r = n.object("input_rate_constraints");
+      m.gimbal_rate_abs_max_rad_s = r.vec3("gimbal_abs_max_deg_s", Range::positive()) * (kPi / 180);
+      r.ignore("note");
+      r.finish();
+    }
+    m.prediction_gravity_m_s2 = n.number("prediction_gravity_m_s2", Range::positive());
+    m.rk4_substeps = n.integer("rk4_substeps", 1, 100);
+    n.finish();
+  }
+
+  {
+    JsonReader e = root.object("ekf");
+    c.ekf.rate_hz = e.number("rate_hz", Range::positive());
+    c.ekf.process_model_includes = e.strings("process_model_includes");
+    for (size_t k = 0; k < c.ekf.process_model_includes.size(); ++k) {
+      const std::string& s = c.ekf.process_model_includes[k];
+      if (s != "gimbal_backlash" && s != "mount_compliance")
+        throw InputError(file_label, "ekf.process_model_includes[" + std::to_string(k) + "]",
+                         "must be \"gimbal_backlash\" or \"mount_compliance\", got \"" + s + "\"");
+    }
+    e.ignore("notes");
+    e.finish();
+  }
+
+  {
+    JsonReader p = root.object("pid_ff_baseline");
+    p.ignore("notes");
+    if (p.is_null("gains")) {
+      p.ignore("gains");
+    } else {
+      JsonReader g = p.object("gains");
+      PidGains k;
+      k.attitude_kp = g.vec3("attitude_kp", Range::non_negative());
+      k.attitude_ki = g.vec3("attitude_ki", Range::non_negative());
+      k.attitude_kd = g.vec3("attitude_kd", Range::non_negative());
+      k.position_kp = g.vec3("position_kp", Range::non_negative());
+      k.position_ki = g.vec3("position_ki", Range::non_negative());
+      k.position_kd = g.vec3("position_kd", Range::non_negative());
+      g.finish();
+      c.pid_gains = k;
+    }
+    p.finish();
+  }
+
+  root.finish();
+  return c;
+}
+
+ControllerParams load_controller_file(const std::string& path) {
+  return parse_controller_json(io::read_text_file(path), path);
+}
+
+}  // namespace vtvl
