@@ -178,7 +178,18 @@ def _message(error: ValidationError) -> str:
         return f"unknown key {key_path(error)[-1]!r}"
     if error.validator == "required":
         return f"missing required key {key_path(error)[-1]!r}"
+    if error.validator == "const":
+        return f"{error.instance!r} is not {error.validator_value!r}"
     return error.message
+
+
+def _is_ancestor(error: ValidationError, of: ValidationError) -> bool:
+    node = of.parent
+    while node is not None:
+        if node is error:
+            return True
+        node = node.parent
+    return False
 
 
 def iter_errors(document: Any, kind: str) -> list[ValidationError]:
@@ -221,7 +232,8 @@ def validate(document: Any, kind: str) -> None:
     if not errors:
         return
     first = primary_error(errors)
-    rest = [e for e in errors if e is not first]
+    # a oneOf error whose context holds the primary one adds nothing
+    rest = [e for e in errors if e is not first and not _is_ancestor(e, first)]
     listed = [(dotted_path(key_path(e)), _message(e)) for e in [first, *rest]]
     raise SchemaValidationError(kind, key_path(first), _message(first), listed)
 

@@ -152,6 +152,7 @@ ScenarioParams parse_scenario_json(const std::string& json_text, const std::stri
       c.finish();
       s.cases[it.key()] = sc;
     }
+    if (s.cases.empty()) root.fail("scenarios", "must name at least one scenario");
     r.finish();
   }
 

@@ -1,0 +1,83 @@
+// The strict loaders: the shipped files load; bad input names its key path.
+#include <gtest/gtest.h>
+
+#include "test_support.hpp"
+#include "vtvl/controller.hpp"
+#include "vtvl/errors.hpp"
+#include "vtvl/scenario.hpp"
+
+using namespace vtvl;
+using vtvl_test::edited_vehicle;
+using vtvl_test::paper_file;
+
+TEST(Loaders, ShippedFilesLoad) {
+  const VehicleParams v = vtvl_test::paper_vehicle();
+  EXPECT_EQ(v.engine_count, 2);
+  EXPECT_NEAR(v.command_limits_rad(1), deg2rad(15), 1e-15);
+  const ControllerParams c = load_controller_file(paper_file("controller.json"));
+  EXPECT_EQ(c.nmpc.prediction_horizon, 8);
+  EXPECT_EQ(c.nmpc.control_horizon_blocks, (std::vector<int>{4, 2}));
+  EXPECT_NEAR(c.nmpc.gimbal_rate_abs_max_rad_s(0), deg2rad(30), 1e-15);
+  EXPECT_FALSE(c.pid_gains.has_value());
+  const ScenarioParams s = load_scenario_file(paper_file("scenario.json"));
+  EXPECT_EQ(s.reference.waypoints.size(), 5u);
+  EXPECT_EQ(s.cases.size(), 4u);
+  EXPECT_EQ(s.cases.at("II").plant, "mismatch");
+}
+
+TEST(Loaders, ReferenceInterpolatesTable3) {
+  const ScenarioParams s = load_scenario_file(paper_file("scenario.json"));
+  EXPECT_LT((s.reference.position(0.5) - Vec3(0, -0.5, -1.5)).norm(), 1e-12);
+  EXPECT_LT((s.reference.position(10.5) - Vec3(0, -0.5, -3)).norm(), 1e-12);
+  EXPECT_LT((s.reference.position(30) - Vec3(0, 0, -3)).norm(), 1e-12);
+  EXPECT_LT((s.reference.position(45) - Vec3(0, 0, -1.5)).norm(), 1e-12);  // -3 (50 - t)/10
+  EXPECT_LT((s.reference.position(58) - Vec3(0, 0, 0)).norm(), 1e-12);
+}
+
+namespace {
+std::string key_path_of(const std::function<void(nlohmann::json&)>& edit) {
+  try {
+    edited_vehicle(edit);
+  } catch (const InputError& e) {
+    return e.key_path();
+  }
+  return "<accepted>";
+}
+}  // namespace
+
+TEST(Loaders, VehicleErrorsNameTheKeyPath) {
+  EXPECT_EQ(key_path_of([](auto& j) { j["mass"]["structure"]["colour"] = "red"; }), "mass.structure.colour");
+  EXPECT_EQ(key_path_of([](auto& j) { j["engines"].erase("thrust_max_each_N"); }), "engines.thrust_max_each_N");
+  EXPECT_EQ(key_path_of([](auto& j) { j["mass"]["structure"]["mass_kg"] = -1.0; }), "mass.structure.mass_kg");
+  EXPECT_EQ(key_path_of([](auto& j) { j["gimbal"]["servo"]["pitch_y"]["damping_ratio"] = 0.0; }),
+            "gimbal.servo.pitch_y.damping_ratio");
+  EXPECT_EQ(key_path_of([](auto& j) { j["engines"]["mounts"][1]["position_body_m"] = {0.01, 0.0}; }),
+            "engines.mounts[1].position_body_m");
+  EXPECT_EQ(key_path_of([](auto& j) { j["fuel"]["tanks"][0]["fraction"] = 0.5; }), "fuel.tanks");
+  EXPECT_EQ(key_path_of([](auto& j) { j["schema"] = "vtvl.vehicle/2"; }), "schema");
+  EXPECT_EQ(key_path_of([](auto& j) { j["sensors"]["imu_rate_hz"] = "fast"; }), "sensors.imu_rate_hz");
+  EXPECT_EQ(key_path_of([](auto& j) { j["effects"] = {{"thrust_scale", {{"factor", 0.9}}}}; }),
+            "effects.thrust_scale.scale");
+  EXPECT_EQ(key_path_of([](auto& j) { j["effects"] = {{"magic", {{"x", 1}}}}; }), "effects.magic");
+}
+
+TEST(Loaders, NonJsonTextIsRefusedWithFileName) {
+  try {
+    parse_vehicle_json("{\"schema\": NaN}", "bad.json");
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("bad.json"), std::string::npos);
+  }
+  EXPECT_THROW(load_vehicle_file("/nonexistent/vehicle.json"), InputError);
+}
+
+TEST(Loaders, EffectsOverrideObjectParses) {
+  const VehicleParams v = edited_vehicle([](auto& j) {
+    j["effects"] = {{"gimbal_backlash", {{"half_width_rad", {0.017, 0.035, 0.035}}}},
+                    {"thrust_scale", {{"scale", 0.93}}}};
+  });
+  ASSERT_TRUE(v.effects.gimbal_backlash_half_width_rad.has_value());
+  EXPECT_NEAR((*v.effects.gimbal_backlash_half_width_rad)(1), 0.035, 1e-15);
+  EXPECT_NEAR(*v.effects.thrust_scale, 0.93, 1e-15);
+  EXPECT_FALSE(v.effects.throttle_delay_s.has_value());
+}
