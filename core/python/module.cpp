@@ -14,4 +14,6 @@ NB_MODULE(_core, m) {
   vtvl_py::bind_model(m);
   vtvl_py::bind_qp(m);
   vtvl_py::bind_env(m);
+  vtvl_py::bind_nmpc(m);
+  vtvl_py::bind_plant(m);
 }

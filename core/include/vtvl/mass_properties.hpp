@@ -18,6 +18,8 @@ std::vector<double> tank_fuel_kg(const VehicleParams& v, double fuel_kg);
 
 // Mass, CG and inertia about the CG with `fuel_kg` of fuel on board.
 MassProperties mass_properties(const VehicleParams& v, double fuel_kg);
+// Same with the engine mounts already resolved; allocates nothing.
+MassProperties mass_properties(const VehicleParams& v, const std::vector<EngineMount>& mounts, double fuel_kg);
 
 // Mass properties without fuel (structure + engines).
 MassProperties dry_mass_properties(const VehicleParams& v);

@@ -61,7 +61,10 @@ class VehicleModel {
   const VehicleParams& vehicle() const { return vehicle_; }
   const ModelConstants& constants() const { return c_; }
   ModelConstants& constants() { return c_; }
-  MassProperties mass_properties(double fuel_kg) const { return vtvl::mass_properties(vehicle_, fuel_kg); }
+  // Allocation-free (mounts resolved once at construction).
+  MassProperties mass_properties(double fuel_kg) const { return vtvl::mass_properties(vehicle_, mounts_, fuel_kg); }
+  // Fuel on board for a total mass (inverse of mass_properties(...).mass_kg).
+  double fuel_for_mass(double mass_kg) const { return mass_kg - dry_mass_kg_; }
 
   // dx = f(x, u) at the given mass properties and environment (eq. 17).
   void derivative(const State& x, const Input& u, const MassProperties& mp, const Environment& env, State& dx) const;
@@ -82,6 +85,8 @@ class VehicleModel {
  private:
   VehicleParams vehicle_;
   ModelConstants c_;
+  std::vector<EngineMount> mounts_;
+  double dry_mass_kg_ = 0;
 };
 
 ModelConstants make_model_constants(const VehicleParams& vehicle, double gravity_m_s2 = kStandardGravity,

@@ -32,10 +32,11 @@ ModelConstants make_model_constants(const VehicleParams& v, double gravity_m_s2,
 }
 
 VehicleModel::VehicleModel(const VehicleParams& vehicle, double gravity_m_s2, bool drag)
-    : vehicle_(vehicle), c_(make_model_constants(vehicle, gravity_m_s2, drag)) {}
+    : VehicleModel(vehicle, make_model_constants(vehicle, gravity_m_s2, drag)) {}
 
 VehicleModel::VehicleModel(const VehicleParams& vehicle, const ModelConstants& constants)
-    : vehicle_(vehicle), c_(constants) {}
+    : vehicle_(vehicle), c_(constants), mounts_(engine_mounts(vehicle)),
+      dry_mass_kg_(dry_mass_properties(vehicle).mass_kg) {}
 
 void VehicleModel::derivative(const State& x, const Input& u, const MassProperties& mp, const Environment& env,
                               State& dx) const {

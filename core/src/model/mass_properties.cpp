@@ -46,9 +46,29 @@ std::vector<double> tank_fuel_kg(const VehicleParams& v, double fuel_kg) {
   return out;
 }
 
+namespace {
+// Fuel in tank i without allocating (the drain rule of tank_fuel_kg).
+double fuel_in_tank(const VehicleParams& v, size_t i, double fuel_kg) {
+  fuel_kg = std::max(0.0, fuel_kg);
+  if (v.fuel_drain == FuelDrain::proportional) return fuel_kg * v.tanks[i].fraction;
+  double burnt = std::max(0.0, v.fuel_initial_kg - fuel_kg);
+  for (size_t k = 0; k < i; ++k) burnt -= std::min(v.fuel_initial_kg * v.tanks[k].fraction, burnt);
+  const double initial = v.fuel_initial_kg * v.tanks[i].fraction;
+  return initial - std::min(initial, burnt);
+}
+}  // namespace
+
 MassProperties mass_properties(const VehicleParams& v, double fuel_kg) {
-  const std::vector<EngineMount> mounts = engine_mounts(v);
-  const std::vector<double> fuel = tank_fuel_kg(v, fuel_kg);
+  return mass_properties(v, engine_mounts(v), fuel_kg);
+}
+
+MassProperties mass_properties(const VehicleParams& v, const std::vector<EngineMount>& mounts, double fuel_kg) {
+  // Allocation-free: the NMPC and the plant call this inside their steps.
+  struct TankFuel {
+    const VehicleParams& v;
+    double fuel_kg;
+    double operator[](size_t i) const { return fuel_in_tank(v, i, fuel_kg); }
+  } fuel{v, fuel_kg};
 
   Accumulator acc;
   acc.add(v.structure_mass_kg, v.structure_cg_body_m);
