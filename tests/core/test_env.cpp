@@ -290,7 +290,7 @@ TEST(EnvDryden, SampleSigmasMatchFormulaAtThreeMetres) {
   DrydenParams p;  // W20 = 5 m/s, V = 5 m/s, b = 1 m, floor 10 ft
   const DrydenScales s = dryden_low_altitude_scales(p, 3.0);
   // 20 seeds x 2000 s: the relative error of the u sigma (T_u = 4.6 s) is ~0.8 %.
-  const Moments m = pooled_sd(p, 3.0, 20, 2000.0, 0.05);
+  const Moments m = pooled_sd(p, 3.0, 20, 2000.0, 0.1);
   EXPECT_NEAR(m.sd[0] / s.sigma_u_m_s, 1.0, 0.05);
   EXPECT_NEAR(m.sd[1] / s.sigma_v_m_s, 1.0, 0.05);
   EXPECT_NEAR(m.sd[2] / s.sigma_w_m_s, 1.0, 0.05);

@@ -127,7 +127,8 @@ class DrydenTurbulence {
   // stationary distribution (at the current height): no start-up transient.
   void reset(std::uint64_t seed);
 
-  // Height above ground for the scales (until set: params.reference_height_m) [m].
+  // Height above ground for the scales (until set: params.reference_height_m)
+  // [m]; the current sample is rescaled to it at once.
   void set_height_m(double height_m);
 
   // Advance by dt > 0 (dt = 0 returns the current sample) and return the new sample.
@@ -180,9 +181,12 @@ struct WindSample {
 // held, for the integrator's intermediate stages.
 class WindModel {
  public:
+  // Starts at t0 with the turbulence stationary at params.dryden.reference_height_m.
   explicit WindModel(const WindParams& params, std::uint64_t seed = 0, double t0_s = 0);
 
-  void reset(std::uint64_t seed, double t0_s = 0);  // turbulence restarted, time set to t0
+  // Turbulence restarted from `seed`, stationary at `height_m`, time set to t0.
+  void reset(std::uint64_t seed, double t0_s, double height_m);
+  void reset(std::uint64_t seed, double t0_s = 0) { reset(seed, t0_s, params_.dryden.reference_height_m); }
   const WindSample& step(double t_s, double height_m);  // t >= the last step's time
   WindSample evaluate(double t_s, double height_m) const;
 

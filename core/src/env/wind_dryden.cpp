@@ -215,12 +215,16 @@ void DrydenTurbulence::set_height_m(double height_m) {
   if (s.height_ft == scales_.height_ft) return;  // clamped: nothing changes
   scales_ = s;
   configure();
+  update_output();
 }
 
 const TurbulenceSample& DrydenTurbulence::step(double dt_s) {
   if (!(dt_s >= 0) || !std::isfinite(dt_s)) throw InputError("", "dt_s", "must be finite and >= 0");
   if (dt_s == 0) return sample_;
-  if (dirty_ || dt_s != discretised_dt_s_) {
+  // A dt equal to the last one but for rounding (t_k+1 - t_k of a fixed-rate
+  // clock) reuses Phi and G: the 1e-9 relative difference is far below the
+  // model's accuracy and saves a re-discretisation per step.
+  if (dirty_ || std::abs(dt_s - discretised_dt_s_) > 1e-9 * dt_s) {
     u_.discretise(dt_s);
     vr_.discretise(dt_s);
     wq_.discretise(dt_s);

@@ -19,10 +19,11 @@ WindModel::WindModel(const WindParams& params, std::uint64_t seed, double t0_s)
   reset(seed, t0_s);
 }
 
-void WindModel::reset(std::uint64_t seed, double t0_s) {
+void WindModel::reset(std::uint64_t seed, double t0_s, double height_m) {
+  turbulence_.set_height_m(height_m);
   turbulence_.reset(seed);
   t_s_ = t0_s;
-  sample_ = evaluate(t0_s, params_.dryden.reference_height_m);
+  sample_ = evaluate(t0_s, height_m);
 }
 
 WindSample WindModel::evaluate(double t_s, double height_m) const {

@@ -1,0 +1,173 @@
+// The high-fidelity plant of paper section 4: the "hardware" every
+// simulation flies against.
+//
+// Rigid body integrated in the rotating ECEF frame: position as an offset
+// from the site's ECEF point and velocity relative to the Earth, both in ECEF
+// components; J2 gravitation plus the centrifugal term (gravity_ecef) and the
+// Coriolis term -2 Omega x v written explicitly; attitude as the quaternion
+// body -> site NED (a frame fixed in ECEF) with the body's inertial rate as
+// the rotational state (Euler's equation holds for inertial rates).
+//
+// Actuators: every command passes a first-order filter (command_filter);
+// per gimbal axis a servo motor (first order, rate limit), a backlash (play)
+// operator, the spring-damper of eq. 10 driving the gimbal inertia (its
+// reaction torque acts on the body), and the mount compliance through which
+// the thrust axis follows the gimbal. Throttle: optional transport delay,
+// eqs. 4-5, thrust scale and ground effect. Ground contact by four feet.
+// Sensors (IMU, attitude, position/velocity, gimbal encoders, load cell)
+// sampled at their own rates with seeded noise.
+#pragma once
+#include <cstdint>
+#include <deque>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "vtvl/earth.hpp"
+#include "vtvl/integrators.hpp"
+#include "vtvl/model.hpp"
+#include "vtvl/scenario.hpp"
+#include "vtvl/vehicle.hpp"
+#include "vtvl/wind.hpp"
+
+namespace vtvl {
+
+// Which non-idealities are on, with the values in force (measured-data.md:
+// an effect listed in the vehicle file overrides the base value).
+struct PlantConfig {
+  std::string name = "ideal";            // "ideal" | "mismatch" (before effects)
+  bool motor_lag = false;                // servo motor first-order lag on
+  double motor_time_constant_s = 0.02;   // [s]
+  bool motor_rate_limit = false;         // servo motor rate limit on
+  double motor_rate_limit_rad_s = 3.49;  // [rad/s]
+  bool backlash = false;                 // play operator on
+  Vec3 backlash_half_width_rad = Vec3::Zero();  // per axis [rad]
+  bool compliance = false;               // mount compliance on
+  ServoParams compliance_params;         // flex natural frequency and damping
+  std::array<ServoParams, 3> servo;      // eq. 10 servo per axis (servo_dynamics overrides)
+  double throttle_kc = 20;               // eq. 4 (throttle_dynamics overrides)
+  double throttle_ke = 5;                // eq. 5
+  double throttle_delay_s = 0;           // transport delay [s]
+  double thrust_scale = 1;               // fraction of modelled thrust [-]
+  Vec3 cda_body_m2 = Vec3::Zero();       // body drag areas [m^2] (aero_drag overrides)
+  Vec3 cg_offset_m = Vec3::Zero();       // true CG minus the model's [m] (cg_offset + Monte Carlo)
+  Vec3 gyro_bias_rad_s = Vec3::Zero();   // constant gyro bias [rad/s]
+  double ground_effect_gain = 0;         // T (1 + gain exp(-h / scale)) [-]
+  double ground_effect_height_m = 1;     // [m]
+  Vec2 thrust_misalignment_rad = Vec2::Zero();  // thrust tilt about body y, z at zero gimbal [rad]
+  double command_filter_cutoff_hz = 100; // [Hz]
+  bool wind = true;                      // wind on (scenario's WindParams)
+  bool sensor_noise = true;              // noise and bias instability on
+  bool gyro_bias_instability = true;     // Gauss-Markov bias wander on
+  bool earth_rotation = true;            // Coriolis/centrifugal and Earth rate on (false: flat, non-rotating)
+  bool j2 = true;                        // J2 gravitation (false: point mass)
+  bool flat_earth = false;               // constant gravity along site down (tests)
+  double flat_earth_gravity_m_s2 = 0;    // its magnitude; 0 = |gravity_ecef| at the site
+  bool ground = true;                    // ground contact on
+  double rtol = 1e-4;                    // DP54 relative tolerance
+  double atol = 1e-7;                    // DP54 absolute tolerance
+};
+
+// The plant configuration by name ("ideal" | "mismatch") with the vehicle
+// file's effects applied on top. Throws InputError on an unknown name.
+PlantConfig make_plant_config(const VehicleParams& v, const std::string& name);
+
+// Layout of the plant state vector.
+namespace px {
+constexpr int q = 0;            // quaternion body -> site NED (4)
+constexpr int omega_i = 4;      // body inertial rate, body axes [rad/s] (3)
+constexpr int dr = 7;           // ECEF position minus the site's ECEF point [m] (3)
+constexpr int v = 10;           // velocity relative to the Earth, ECEF axes [m/s] (3)
+constexpr int cmd = 13;         // filtered commands: gimbal x, y, z, throttle (4)
+constexpr int motor = 17;       // servo motor angles [rad] (3)
+constexpr int play = 20;        // gimbal-side angle of the backlash [rad] (3)
+constexpr int gimbal = 23;      // gimbal angles [rad] (3)
+constexpr int gimbal_rate = 26; // gimbal rates [rad/s] (3)
+constexpr int flex = 29;        // thrust-axis angles after mount compliance [rad] (3)
+constexpr int flex_rate = 32;   // their rates [rad/s] (3)
+constexpr int throttle = 35;    // throttle state xi [-]
+constexpr int throttle_rate = 36;  // its rate
+constexpr int fuel = 37;        // fuel mass [kg]
+constexpr int n = 38;
+}  // namespace px
+
+enum class SensorKind : int { imu = 0, attitude = 1, position = 2, encoder = 3, load_cell = 4 };
+
+// One sensor sample: time and up to four values.
+struct SensorSample {
+  double t_s = 0;                 // sample instant [s]
+  SensorKind kind = SensorKind::imu;
+  double v[7] = {0, 0, 0, 0, 0, 0, 0};  // imu: gyro xyz [rad/s], accel xyz [m/s^2]; attitude: qw..qz;
+                                        // position: pos ned [m], vel ned [m/s]; encoder: gimbal xyz [rad];
+                                        // load_cell: thrust of engine 0 [N]
+};
+
+// The true state in the controller's terms (local NED, rates relative to NED).
+struct PlantTruth {
+  double t_s = 0;
+  Vec4 q_body_to_ned{1, 0, 0, 0};   // [-]
+  Vec3 omega_body_rad_s;            // relative to the local NED frame [rad/s]
+  Vec3 position_ned_m;              // CG relative to the start [m]
+  Vec3 velocity_ned_m_s;            // relative to the Earth [m/s]
+  Vec3 gimbal_rad;                  // gimbal side of the backlash [rad]
+  Vec3 gimbal_rate_rad_s;           // [rad/s]
+  Vec3 thrust_axis_rad;             // after mount compliance [rad]
+  double throttle_state = 0;        // xi [-]
+  double throttle_state_rate = 0;   // [1/s]
+  double thrust_total_N = 0;        // all engines [N]
+  double fuel_kg = 0;               // [kg]
+  Vec3 wind_ned_m_s;                // wind at the vehicle [m/s]
+  Vec3 specific_force_body_m_s2;    // non-gravitational acceleration, body [m/s^2]
+  double height_m = 0;              // of the feet above ground [m]
+  bool on_ground = false;           // any foot in contact
+};
+
+// Landing record kept by the plant.
+struct ContactRecord {
+  bool airborne_once = false;            // left the ground at least once
+  int touchdowns = 0;                    // airborne -> contact transitions
+  double touchdown_vertical_speed_m_s = 0;  // largest down speed at a touchdown [m/s]
+  double max_tilt_on_ground_rad = 0;     // largest tilt while in contact [rad]
+  bool tipped_over = false;              // tilt on the ground beyond the feet's tip angle
+};
+
+class Plant {
+ public:
+  // `mp_model` are the model's mass properties source; `seed` drives wind,
+  // sensor noise and bias wander.
+  Plant(const VehicleParams& vehicle, const ScenarioParams& scenario, const PlantConfig& config, std::uint64_t seed);
+  ~Plant();
+  Plant(const Plant&) = delete;
+  Plant& operator=(const Plant&) = delete;
+
+  // Starts at rest on the ground at the scenario's initial state (and the
+  // initial fuel); the throttle at hover trim when the scenario says so.
+  void reset(std::uint64_t seed);
+  // Advances to t_end under the command u (held: zero-order hold), appending
+  // sensor samples due in (t, t_end] to `out` (not cleared).
+  IntegratorStatus step(double t_end, const Input& u, std::vector<SensorSample>& out);
+
+  double time_s() const { return t_; }
+  const VecX& state() const { return x_; }
+  PlantTruth truth() const;
+  const ContactRecord& contact() const { return contact_; }
+  const PlantConfig& config() const { return cfg_; }
+  const LocalFrame& frame() const { return frame_; }
+  double ground_down_m() const { return ground_down_m_; }
+  const IntegratorStats& integrator_stats() const;
+  // Mass properties of the real vehicle now (CG offset included).
+  MassProperties mass_properties() const;
+
+  struct Impl;
+
+ private:
+  std::unique_ptr<Impl> impl_;
+  VecX x_;
+  double t_ = 0;
+  PlantConfig cfg_;
+  LocalFrame frame_;
+  double ground_down_m_ = 0;
+  ContactRecord contact_;
+};
+
+}  // namespace vtvl
