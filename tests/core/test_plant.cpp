@@ -110,7 +110,7 @@ TEST(Plant, BacklashTriangleGivesLoopOfTwiceTheHalfWidth) {
   c.sensor_noise = false;
   c.compliance = false;
   Plant p(v, s, c, 5);
-  const double amp = deg2rad(6), period = 80.0, rate = 4 * amp / period;
+  const double amp = deg2rad(10), period = 80.0, rate = 4 * amp / period;  // amp/2 > 2 hw: the play is crossed
   Input u = trim_input(p);
   // The gimbal (pitch) against the command on the rising and falling sweeps.
   double up = 0, down = 0;
