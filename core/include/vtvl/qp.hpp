@@ -45,7 +45,7 @@ struct QpSettings {
   double eps_dual_inf = 1e-8;    // relative tolerance of a dual infeasibility certificate
   double reg_primal = 1e-9;      // static regularisation rho added to the (1,1) block of the factor
   double reg_dual = 1e-9;        // static regularisation delta subtracted on equality/free rows of the factor
-  double reg_max = 1e-2;         // largest regularisation tried when the factor has wrong inertia
+  double reg_max = 1e-2;         // largest regularisation tried when the factorisation breaks down
   int refine_steps = 4;          // iterative-refinement steps against the unregularised KKT matrix
   double refine_tol = 1e-13;     // stop refining when the relative KKT residual is below this
   int scaling_iter = 15;         // Ruiz equilibration passes (0 disables scaling)

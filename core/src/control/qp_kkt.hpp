@@ -37,8 +37,8 @@ class KktBackend {
   virtual ~KktBackend() = default;
   // Analyses the pattern (ordering, symbolic factorisation).
   virtual void setup(const KktMatrix& K) = 0;
-  // Numeric factorisation of K's current values; false if it failed or the
-  // inertia is not (n positive, m negative) where the backend can tell.
+  // Numeric factorisation of K's current values; false on a zero or
+  // non-finite pivot (the caller then raises the regularisation).
   virtual bool factor(const KktMatrix& K) = 0;
   // Overwrites b (size dim) with K^{-1} b using the last factorisation.
   virtual void solve(double* b) = 0;

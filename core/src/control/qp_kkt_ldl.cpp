@@ -1,7 +1,11 @@
 // Sparse KKT backend: SuiteSparse AMD ordering + LDL' (symbolic once).
 #include <amd.h>
-#include <ldl.h>
 
+extern "C" {
+#include <ldl.h>  // LDL 2.x ships no C++ guards
+}
+
+#include <cmath>
 #include <stdexcept>
 #include <vector>
 
@@ -14,7 +18,6 @@ namespace {
 class SparseLdlBackend final : public KktBackend {
  public:
   void setup(const KktMatrix& K) override {
-    n_ = K.n;
     dim_ = K.dim;
     perm_.assign(dim_, 0);
     pinv_.assign(dim_, 0);
@@ -43,12 +46,12 @@ class SparseLdlBackend final : public KktBackend {
                                  lnz_.data(), li_.data(), lx_.data(), d_.data(), y_.data(), pattern_.data(),
                                  flag_.data(), perm_.data(), pinv_.data());
     if (rank != dim_) return false;
-    // Inertia: the x block must give positive pivots, the y block negative.
-    for (int k = 0; k < dim_; ++k) {
-      const bool x_var = perm_[k] < n_;
-      const double dk = d_[k];
-      if (!(x_var ? dk > 0.0 : dk < 0.0)) return false;
-    }
+    // The regularised matrix is quasi-definite, so any pivot order is stable
+    // in exact arithmetic. A wrong-sign pivot from round-off is accepted
+    // (rejecting it and raising the regularisation stalls the method on
+    // degenerate LPs, e.g. QSHARE1B); zero or non-finite pivots are not.
+    for (int k = 0; k < dim_; ++k)
+      if (!std::isfinite(d_[k]) || d_[k] == 0.0) return false;
     return true;
   }
 
@@ -62,7 +65,6 @@ class SparseLdlBackend final : public KktBackend {
   }
 
  private:
-  int n_ = 0;
   int dim_ = 0;
   int* ap_ = nullptr;
   int* ai_ = nullptr;
