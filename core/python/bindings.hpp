@@ -8,4 +8,5 @@ void bind_qp(nanobind::module_& m);     // the sparse interior-point QP solver
 void bind_env(nanobind::module_& m);    // WGS-84, gravity, ISA, MIL-F-8785C wind
 void bind_nmpc(nanobind::module_& m);   // the SQP NMPC
 void bind_plant(nanobind::module_& m);  // the high-fidelity plant
+void bind_sim(nanobind::module_& m);    // the closed loop and Monte Carlo batches
 }  // namespace vtvl_py

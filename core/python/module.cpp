@@ -16,4 +16,5 @@ NB_MODULE(_core, m) {
   vtvl_py::bind_env(m);
   vtvl_py::bind_nmpc(m);
   vtvl_py::bind_plant(m);
+  vtvl_py::bind_sim(m);
 }

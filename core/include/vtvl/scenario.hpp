@@ -86,8 +86,11 @@ struct StabilityThresholds {
 
 struct ScenarioCase {
   std::string plant;        // "ideal" | "mismatch"
-  std::string weights;      // "initial" | "optimized"
+  std::string weights;      // "initial" (the controller file given) | "optimized" (controller_file)
   std::string description;  // free text
+  std::string controller = "nmpc";  // "nmpc" | "pid" (the verification baseline)
+  std::string controller_file;      // tuned controller file, relative to the scenario file ("" = none)
+  std::vector<std::string> nmpc_prediction_includes;  // effects the NMPC model includes ("gimbal_backlash": II-naive)
 };
 
 struct ScenarioParams {

@@ -206,9 +206,24 @@ Mat3 JsonReader::mat3(const std::string& key) {
   return m;
 }
 
+namespace {
+// Free-text annotations allowed in every object (the schemas' pattern
+// "^(notes?|.+_note|rule|.+_rule)$"): accepted and ignored.
+bool is_annotation(const std::string& k) {
+  auto ends = [&](const char* suf) {
+    const size_t n = std::char_traits<char>::length(suf);
+    return k.size() > n && k.compare(k.size() - n, n, suf) == 0;
+  };
+  return k == "note" || k == "notes" || k == "rule" || ends("_note") || ends("_rule");
+}
+}  // namespace
+
 void JsonReader::finish() const {
-  for (auto it = j_.begin(); it != j_.end(); ++it)
-    if (!seen_.count(it.key())) throw InputError(file_, key_path(it.key()), "unknown key");
+  for (auto it = j_.begin(); it != j_.end(); ++it) {
+    if (seen_.count(it.key())) continue;
+    if (is_annotation(it.key()) && it.value().is_string()) continue;
+    throw InputError(file_, key_path(it.key()), "unknown key");
+  }
 }
 
 json parse_json_text(const std::string& text, const std::string& file_label) {

@@ -149,6 +149,17 @@ ScenarioParams parse_scenario_json(const std::string& json_text, const std::stri
       sc.plant = c.one_of("plant", {"ideal", "mismatch"});
       sc.weights = c.string("weights");
       sc.description = c.string_or("description", "");
+      if (c.has("controller")) sc.controller = c.one_of("controller", {"nmpc", "pid"});
+      sc.controller_file = c.string_or("controller_file", "");
+      if (sc.weights == "optimized" && sc.controller_file.empty())
+        c.fail("controller_file", "a scenario with optimized weights must name its tuned controller file");
+      if (c.has("nmpc_prediction_includes")) {
+        sc.nmpc_prediction_includes = c.strings("nmpc_prediction_includes");
+        for (size_t k = 0; k < sc.nmpc_prediction_includes.size(); ++k)
+          if (sc.nmpc_prediction_includes[k] != "gimbal_backlash")
+            throw InputError(file_label, c.key_path("nmpc_prediction_includes") + "[" + std::to_string(k) + "]",
+                             "must be \"gimbal_backlash\"");
+      }
       c.finish();
       s.cases[it.key()] = sc;
     }

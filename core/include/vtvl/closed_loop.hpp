@@ -1,0 +1,93 @@
+// The closed loop of the paper: high-fidelity plant (ECEF, wind, actuators,
+// sensors) -> estimator -> controller at 10 Hz, commands held between
+// controller instants and applied after a compute delay; the reference of
+// the scenario; fuel accounting; metrics of eqs. 18-20 and a stability verdict.
+#pragma once
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "vtvl/controller.hpp"
+#include "vtvl/plant.hpp"
+#include "vtvl/scenario.hpp"
+#include "vtvl/vehicle.hpp"
+
+namespace vtvl {
+
+// State estimation as the closed loop sees it.
+class Estimator {
+ public:
+  virtual ~Estimator() = default;
+  virtual void reset(const State& x0) = 0;
+  // All sensor samples since the last update and the command applied meanwhile.
+  virtual void update(double t_s, const Input& u_applied, const std::vector<SensorSample>& samples) = 0;
+  virtual State state() const = 0;  // 21-state in the controller's convention
+};
+
+// Perfect state feedback from the plant's truth (for tests and as a bound).
+std::unique_ptr<Estimator> make_truth_estimator(const Plant& plant);
+// The EKF of section 3 with the controller file's process model.
+std::unique_ptr<Estimator> make_ekf_estimator(const VehicleParams& v, const ControllerParams& c, const Plant& plant);
+
+struct ClosedLoopConfig {
+  std::string controller = "nmpc";  // "nmpc" | "pid"
+  std::string estimator = "ekf";    // "ekf" | "truth"
+  std::string nmpc_method = "";     // "" = the controller file's; "sqp" | "rti"
+  PlantConfig plant;                // the plant in force (make_plant_config + Monte Carlo draws)
+  bool draw_cg_offset = true;       // draw a CG offset within the scenario's bounds from the seed
+  double compute_delay_s = 0.01;    // fixed delay from a controller instant to its command [s]
+  bool measured_delay = false;      // apply the measured solve time instead (non-deterministic)
+  double record_dt_s = 0.01;        // trajectory sample interval [s]
+  double abort_position_error_m = 50.0;  // stop a diverged run early [m]
+};
+
+struct ClosedLoopMetrics {
+  double landing_error_xy_m = 0;       // eq. 18 at t_end [m]
+  double fuel_used_kg = 0;             // eq. 19, positive [kg]
+  double fuel_used_fraction = 0;       // fuel used / initial fuel [-]
+  double rms_position_error_m = 0;     // eq. 20 [m]
+  double min_fuel_kg = 0;              // lowest fuel on board [kg]
+  double max_tilt_deg = 0;             // largest tilt of body +x from up [deg]
+  double peak_gimbal_deg[3] = {0, 0, 0};  // largest |gimbal| per axis [deg]
+  double max_body_rate_deg_s = 0;      // largest |omega| [deg/s]
+  double max_position_error_m = 0;     // largest |p - p_ref| [m]
+  double touchdown_speed_m_s = 0;      // largest down speed at touchdown [m/s]
+  double final_vertical_speed_m_s = 0; // v_down at t_end [m/s]
+  double qp_iterations_median = 0;     // per NMPC step
+  double qp_iterations_p99 = 0;
+  double sqp_iterations_median = 0;
+  double sqp_iterations_p99 = 0;
+  double solve_time_median_s = 0;      // NMPC wall time per step [s] (measured: not deterministic)
+  double solve_time_p99_s = 0;
+  int controller_failures = 0;         // steps whose command was a fallback
+  bool stable = true;                  // all stability thresholds held
+  std::string reason;                  // why not, when not
+  double t_end_s = 0;                  // where the run ended [s]
+  Vec3 cg_offset_m = Vec3::Zero();     // the plant's CG offset in this run [m]
+};
+
+struct ClosedLoopResult {
+  ClosedLoopMetrics metrics;
+  std::vector<std::string> columns;  // trajectory column names
+  std::vector<double> trajectory;    // row-major, columns.size() per row
+  std::vector<int> qp_iterations;    // per NMPC step
+  std::vector<int> sqp_iterations;   // per NMPC step
+  std::vector<double> solve_time_s;  // per controller step
+};
+
+// Runs one flight of the scenario with this seed (noise, turbulence, CG draw).
+ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerParams& controller,
+                                 const ScenarioParams& scenario, const ClosedLoopConfig& config, std::uint64_t seed);
+
+// The CG offset drawn for a seed: uniform within +-bounds per axis.
+Vec3 draw_cg_offset(const Vec3& bounds_m, std::uint64_t seed);
+
+// Many flights on `threads` C++ threads (0 = all cores); results in seed order,
+// identical for any thread count.
+std::vector<ClosedLoopResult> run_closed_loop_batch(const VehicleParams& vehicle, const ControllerParams& controller,
+                                                    const ScenarioParams& scenario, const ClosedLoopConfig& config,
+                                                    const std::vector<std::uint64_t>& seeds, int threads,
+                                                    bool keep_trajectories = false);
+
+}  // namespace vtvl

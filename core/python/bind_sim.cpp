@@ -1,0 +1,102 @@
+// Bindings of the closed loop: one flight or a Monte Carlo batch on C++
+// threads with the GIL released.
+#include <nanobind/eigen/dense.h>
+#include <nanobind/nanobind.h>
+#include <nanobind/stl/string.h>
+#include <nanobind/stl/vector.h>
+
+#include "bindings.hpp"
+#include "vtvl/closed_loop.hpp"
+
+namespace nb = nanobind;
+using namespace nb::literals;
+
+namespace vtvl_py {
+
+using namespace vtvl;
+using RowMatX = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+namespace {
+
+nb::dict metrics_dict(const ClosedLoopMetrics& m) {
+  nb::dict d;
+  d["landing_error_xy_m"] = m.landing_error_xy_m;
+  d["fuel_used_kg"] = m.fuel_used_kg;
+  d["rms_position_error_m"] = m.rms_position_error_m;
+  d["stable"] = m.stable;
+  d["reason"] = m.reason;
+  d["fuel_used_fraction"] = m.fuel_used_fraction;
+  d["min_fuel_kg"] = m.min_fuel_kg;
+  d["max_tilt_deg"] = m.max_tilt_deg;
+  d["peak_gimbal_x_deg"] = m.peak_gimbal_deg[0];
+  d["peak_gimbal_y_deg"] = m.peak_gimbal_deg[1];
+  d["peak_gimbal_z_deg"] = m.peak_gimbal_deg[2];
+  d["max_body_rate_deg_s"] = m.max_body_rate_deg_s;
+  d["max_position_error_m"] = m.max_position_error_m;
+  d["touchdown_speed_m_s"] = m.touchdown_speed_m_s;
+  d["final_vertical_speed_m_s"] = m.final_vertical_speed_m_s;
+  d["qp_iterations_median"] = m.qp_iterations_median;
+  d["qp_iterations_p99"] = m.qp_iterations_p99;
+  d["sqp_iterations_median"] = m.sqp_iterations_median;
+  d["sqp_iterations_p99"] = m.sqp_iterations_p99;
+  d["solve_time_median_s"] = m.solve_time_median_s;
+  d["solve_time_p99_s"] = m.solve_time_p99_s;
+  d["controller_failures"] = m.controller_failures;
+  d["t_end_s"] = m.t_end_s;
+  d["cg_offset_x_m"] = m.cg_offset_m(0);
+  d["cg_offset_y_m"] = m.cg_offset_m(1);
+  d["cg_offset_z_m"] = m.cg_offset_m(2);
+  return d;
+}
+
+}  // namespace
+
+void bind_sim(nb::module_& m) {
+  m.def(
+      "simulate_closed_loop",
+      [](const std::string& vehicle_json, const std::string& controller_json, const std::string& scenario_json,
+         const std::string& plant, const std::string& controller, const std::string& estimator,
+         const std::string& nmpc_method, double compute_delay_s, bool measured_delay, bool draw_cg_offset,
+         const std::vector<std::uint64_t>& seeds, int threads, bool keep_trajectories, const nb::dict& plant_options) {
+        const VehicleParams v = parse_vehicle_json(vehicle_json, "<vehicle>");
+        const ControllerParams c = parse_controller_json(controller_json, "<controller>");
+        const ScenarioParams s = parse_scenario_json(scenario_json, "<scenario>");
+        ClosedLoopConfig cfg;
+        cfg.controller = controller;
+        cfg.estimator = estimator;
+        cfg.nmpc_method = nmpc_method;
+        cfg.plant = make_plant_config(v, plant);
+        if (plant_options.contains("wind")) cfg.plant.wind = nb::cast<bool>(plant_options["wind"]);
+        if (plant_options.contains("sensor_noise")) cfg.plant.sensor_noise = nb::cast<bool>(plant_options["sensor_noise"]);
+        cfg.compute_delay_s = compute_delay_s;
+        cfg.measured_delay = measured_delay;
+        cfg.draw_cg_offset = draw_cg_offset;
+        std::vector<ClosedLoopResult> runs;
+        {
+          nb::gil_scoped_release release;
+          runs = run_closed_loop_batch(v, c, s, cfg, seeds, threads, keep_trajectories);
+        }
+        nb::list out;
+        for (size_t i = 0; i < runs.size(); ++i) {
+          nb::dict d;
+          d["seed"] = seeds[i];
+          d["metrics"] = metrics_dict(runs[i].metrics);
+          d["columns"] = runs[i].columns;
+          const long cols = static_cast<long>(runs[i].columns.size());
+          const long rows = cols ? static_cast<long>(runs[i].trajectory.size()) / cols : 0;
+          d["trajectory"] = RowMatX(Eigen::Map<const RowMatX>(runs[i].trajectory.data(), rows, cols));
+          d["qp_iterations"] = runs[i].qp_iterations;
+          d["sqp_iterations"] = runs[i].sqp_iterations;
+          d["solve_time_s"] = runs[i].solve_time_s;
+          out.append(d);
+        }
+        return out;
+      },
+      "vehicle_json"_a, "controller_json"_a, "scenario_json"_a, "plant"_a, "controller"_a = "nmpc",
+      "estimator"_a = "ekf", "nmpc_method"_a = "", "compute_delay_s"_a = 0.01, "measured_delay"_a = false,
+      "draw_cg_offset"_a = true, "seeds"_a = std::vector<std::uint64_t>{0}, "threads"_a = 0,
+      "keep_trajectories"_a = true, "plant_options"_a = nb::dict(),
+      "Closed-loop flights (one per seed) of the scenario; results in seed order");
+}
+
+}  // namespace vtvl_py

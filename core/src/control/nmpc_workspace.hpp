@@ -1,0 +1,90 @@
+// The NMPC's opaque workspace (Nmpc::Impl): model, QP layout and solver,
+// the SQP iterate, the warm-start plan and every work vector, all sized in setup.
+#pragma once
+#include <chrono>
+#include <memory>
+
+#include "control/nmpc_ocp.hpp"
+#include "control/nmpc_prediction.hpp"
+#include "vtvl/model.hpp"
+#include "vtvl/nmpc.hpp"
+#include "vtvl/qp.hpp"
+
+namespace vtvl {
+
+struct Nmpc::Impl {
+  using Clock = std::chrono::steady_clock;
+
+  NmpcSettings s;                         // validated settings
+  NmpcDims dims;                          // sizes
+  NmpcInfo info;                          // last step's statistics
+  NmpcSolution sol;                       // last step's plan
+  std::unique_ptr<VehicleModel> model;    // prediction model (no drag)
+  nmpc::Prediction pred;                  // RK4 over one sample at the current mass
+  nmpc::OcpLayout lay;                    // QP layout, P, A
+  QpSolver qp;                            // sparse interior-point solver
+  Reference reference;                    // scenario reference (if given)
+  bool has_reference = false;             // step(t, ...) available
+  bool ready = false;                     // setup() done
+
+  Vec4 umin, umax;                        // input box [rad, rad, rad, -]
+  Vec3 rate_step;                         // gimbal_rate_abs_max * Ts [rad]
+  Eigen::Matrix<double, kNy, 1> qy;       // output weights
+  Vec4 ru, rdu;                           // input and input-increment weights
+  double default_mass_kg = 0;             // at the vehicle's initial fuel [kg]
+
+  // Per-step data.
+  double mass_kg = 0;                     // mass the model is set to [kg]
+  Vec4 uref;                              // [0, 0, 0, hover throttle]
+  State xhat;                             // state estimate x_0
+  Vec4 uprev;                             // previous command clipped to the box
+  MatX R;                                 // references r_1..r_N, ny x N
+
+  // SQP iterate and its linearisation.
+  MatX X, U;                              // x_0..x_N (nx x N+1), U_b (nu x nb)
+  double eps = 0;                         // slack
+  VecX y;                                 // multipliers of the QP rows (OSQP sign convention)
+  MatX D;                                 // shooting defects F(x_k, u_k) - x_{k+1}, nx x N
+  VecX q, l, u;                           // QP gradient and bounds at the iterate (delta form)
+  VecX grad;                              // work: q + A'y
+  VecX Adz;                               // A dz
+  MatX Xt, Ut;                            // line-search trial
+  double epst = 0;                        // trial slack
+  double merit_mu = 0;                    // l1 penalty parameter
+
+  // Warm start: the last plan, shifted at the start of each step.
+  bool plan_valid = false;                // a plan exists
+  MatX Xplan, Uplan;                      // nx x N+1, nu x N (per step)
+  double eps_plan = 0;                    // its slack
+  VecX yplan;                             // its multipliers
+  bool prepared = false;                  // RTI: prepare() done for the next feedback
+  bool shifted = false;                   // the plan was shifted for the coming step
+  double prep_time_s = 0;                 // wall time of the last preparation [s]
+  Clock::time_point t_start;              // start of the current step
+
+  void setup(const VehicleParams& vehicle, const NmpcSettings& settings, const Reference* ref);
+
+  // nmpc_linearise.cpp
+  void set_mass(double m);
+  void set_reference(double t_s);
+  void shift_plan();
+  void initial_guess(bool use_plan);
+  void linearise();                       // D, sensitivities into A, shooting-row bounds
+  void build_vectors();                   // q and the bounds of the linear rows
+  double cost(const MatX& Xc, const MatX& Uc, double e) const;
+  void kkt_residual(const VecX& mult, double& stat, double& primal, double& comp);
+  void multiply_A(const VecX& v, VecX& out) const;
+
+  // nmpc_solver.cpp
+  NmpcStatus solve_sqp();
+  NmpcStatus solve_rti();
+  double line_search(const VecX& dz, const VecX& ymult);
+  void trial_point(const VecX& dz, double alpha);  // Xt, Ut, epst = iterate + alpha dz
+  bool check_inputs(const State& x0, const Input& u_prev, double m) const;
+  void prepare(double t_s, double m, const State* x0);  // shift, mass, reference, linearise
+  NmpcStatus run(const State& x0, const Input& u_prev, double m, Input& u_out);
+  void finish(NmpcStatus st, Input& u_out, const Input& u_prev, double m);
+  double seconds_since_start() const;
+};
+
+}  // namespace vtvl

@@ -1,0 +1,301 @@
+// The 10 Hz closed loop: plant -> estimator -> NMPC or PID+FF.
+#include "vtvl/closed_loop.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <random>
+#include <sstream>
+#include <thread>
+
+#include "vtvl/errors.hpp"
+#include "vtvl/nmpc.hpp"
+#include "vtvl/pid_ff.hpp"
+#include "vtvl/quaternion.hpp"
+
+namespace vtvl {
+
+namespace {
+
+std::uint64_t mix_seed(std::uint64_t seed, std::uint64_t stream) {
+  std::uint64_t z = seed + 0x9E3779B97F4A7C15ull * (stream + 101);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return z ^ (z >> 31);
+}
+
+class TruthEstimator : public Estimator {
+ public:
+  explicit TruthEstimator(const Plant& p) : plant_(p) {}
+  void reset(const State&) override {}
+  void update(double, const Input&, const std::vector<SensorSample>&) override {}
+  State state() const override {
+    const PlantTruth t = plant_.truth();
+    State x;
+    x.segment<4>(ix::q) = t.q_body_to_ned;
+    x.segment<3>(ix::omega) = t.omega_body_rad_s;
+    x.segment<3>(ix::pos) = t.position_ned_m;
+    x.segment<3>(ix::vel) = t.velocity_ned_m_s;
+    x.segment<3>(ix::gimbal) = t.thrust_axis_rad;
+    x.segment<3>(ix::gimbal_rate) = t.gimbal_rate_rad_s;
+    x(ix::throttle) = t.throttle_state;
+    x(ix::throttle_rate) = t.throttle_state_rate;
+    return x;
+  }
+
+ private:
+  const Plant& plant_;
+};
+
+double percentile(std::vector<double> v, double p) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  const double pos = p * (static_cast<double>(v.size()) - 1);
+  const size_t i = static_cast<size_t>(std::floor(pos));
+  const double f = pos - static_cast<double>(i);
+  return i + 1 < v.size() ? v[i] * (1 - f) + v[i + 1] * f : v[i];
+}
+
+const std::vector<std::string>& trajectory_columns() {
+  static const std::vector<std::string> c = {
+      "time_s", "pos_n_m", "pos_e_m", "pos_d_m", "vel_n_m_s", "vel_e_m_s", "vel_d_m_s", "att_qw", "att_qx",
+      "att_qy", "att_qz", "omega_x_rad_s", "omega_y_rad_s", "omega_z_rad_s", "gimbal_x_rad", "gimbal_y_rad",
+      "gimbal_z_rad", "thrust_axis_x_rad", "thrust_axis_y_rad", "thrust_axis_z_rad", "thrust_N", "fuel_kg",
+      "ref_n_m", "ref_e_m", "ref_d_m", "cmd_gimbal_x_rad", "cmd_gimbal_y_rad", "cmd_gimbal_z_rad", "cmd_throttle",
+      "est_pos_n_m", "est_pos_e_m", "est_pos_d_m", "est_vel_n_m_s", "est_vel_e_m_s", "est_vel_d_m_s",
+      "wind_n_m_s", "wind_e_m_s", "wind_d_m_s", "tilt_deg", "on_ground", "controller_mass_kg"};
+  return c;
+}
+
+}  // namespace
+
+std::unique_ptr<Estimator> make_truth_estimator(const Plant& plant) { return std::make_unique<TruthEstimator>(plant); }
+
+Vec3 draw_cg_offset(const Vec3& bounds_m, std::uint64_t seed) {
+  std::mt19937_64 rng(mix_seed(seed, 7));
+  Vec3 o;
+  for (int i = 0; i < 3; ++i) {
+    const double u = static_cast<double>(rng() >> 11) * (1.0 / 9007199254740992.0);  // [0, 1), portable
+    o(i) = bounds_m(i) * (2 * u - 1);
+  }
+  return o;
+}
+
+ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerParams& controller,
+                                 const ScenarioParams& scenario, const ClosedLoopConfig& config, std::uint64_t seed) {
+  if (config.controller != "nmpc" && config.controller != "pid")
+    throw InputError("", "controller", "must be \"nmpc\" or \"pid\", got \"" + config.controller + "\"");
+  if (config.estimator != "ekf" && config.estimator != "truth")
+    throw InputError("", "estimator", "must be \"ekf\" or \"truth\", got \"" + config.estimator + "\"");
+  PlantConfig pc = config.plant;
+  if (config.draw_cg_offset) pc.cg_offset_m += draw_cg_offset(scenario.disturbances.cg_offset_bounds_m, seed);
+  pc.rtol = scenario.simulation.relative_tolerance;
+  pc.atol = scenario.simulation.absolute_tolerance;
+  Plant plant(vehicle, scenario, pc, seed);
+
+  ClosedLoopResult res;
+  res.columns = trajectory_columns();
+  ClosedLoopMetrics& M = res.metrics;
+  M.cg_offset_m = pc.cg_offset_m;
+
+  const double Ts = 1.0 / scenario.simulation.controller_rate_hz;
+  const double T_end = scenario.duration_s;
+  const VehicleModel model(vehicle, kStandardGravity, false);
+
+  // Controller.
+  std::unique_ptr<Nmpc> nmpc;
+  std::unique_ptr<PidFf> pid;
+  if (config.controller == "nmpc") {
+    NmpcSettings s = nmpc_settings(controller.nmpc);
+    s.sample_time_s = Ts;
+    if (config.nmpc_method == "rti") s.method = NmpcMethod::rti;
+    if (config.nmpc_method == "sqp") s.method = NmpcMethod::sqp;
+    nmpc = std::make_unique<Nmpc>();
+    nmpc->setup(vehicle, s, &scenario.reference);
+  } else {
+    pid = std::make_unique<PidFf>(vehicle, controller.pid_gains ? *controller.pid_gains : default_pid_gains(),
+                                  controller.nmpc, scenario.reference, Ts);
+  }
+  std::unique_ptr<Estimator> est =
+      config.estimator == "ekf" ? make_ekf_estimator(vehicle, controller, plant) : make_truth_estimator(plant);
+
+  // Fuel the controller believes in: the flow of its own throttle commands.
+  double fuel_believed = vehicle.fuel_initial_kg;
+  const double n_eng = static_cast<double>(engine_mounts(vehicle).size());
+  auto believed_flow = [&](const Input& u) {
+    return n_eng * (vehicle.fuel_idle_kg_s + vehicle.fuel_per_thrust_kg_per_N_s * u(iu::throttle) * vehicle.thrust_max_each_N);
+  };
+
+  PlantTruth tr0 = plant.truth();
+  State x0;
+  x0 << tr0.q_body_to_ned, tr0.omega_body_rad_s, tr0.position_ned_m, tr0.velocity_ned_m_s, tr0.thrust_axis_rad,
+      tr0.gimbal_rate_rad_s, tr0.throttle_state, tr0.throttle_state_rate;
+  est->reset(x0);
+  Input u_applied = Input::Zero();
+  u_applied(iu::throttle) = plant.state()(px::cmd + 3);  // the trim the plant starts with
+  Input u_pending = u_applied;
+
+  std::vector<SensorSample> samples;
+  double rms_acc = 0;
+  double last_rec_t = -1;
+  M.min_fuel_kg = vehicle.fuel_initial_kg;
+  const StabilityThresholds& S = scenario.stability;
+  auto fail = [&](const std::string& why, double t) {
+    if (!M.stable) return;
+    M.stable = false;
+    std::ostringstream o;
+    o.precision(4);
+    o << why << " at t = " << t << " s";
+    M.reason = o.str();
+  };
+  State x_est = x0;
+  auto record = [&](const PlantTruth& t, double ctrl_mass) {
+    const Vec3 ref = scenario.reference.position(t.t_s);
+    const double tilt = rad2deg(tilt_from_vertical(t.q_body_to_ned));
+    const double row[] = {t.t_s, t.position_ned_m(0), t.position_ned_m(1), t.position_ned_m(2), t.velocity_ned_m_s(0),
+                          t.velocity_ned_m_s(1), t.velocity_ned_m_s(2), t.q_body_to_ned(0), t.q_body_to_ned(1),
+                          t.q_body_to_ned(2), t.q_body_to_ned(3), t.omega_body_rad_s(0), t.omega_body_rad_s(1),
+                          t.omega_body_rad_s(2), t.gimbal_rad(0), t.gimbal_rad(1), t.gimbal_rad(2), t.thrust_axis_rad(0),
+                          t.thrust_axis_rad(1), t.thrust_axis_rad(2), t.thrust_total_N, t.fuel_kg, ref(0), ref(1), ref(2),
+                          u_applied(0), u_applied(1), u_applied(2), u_applied(3), x_est(ix::pos), x_est(ix::pos + 1),
+                          x_est(ix::pos + 2), x_est(ix::vel), x_est(ix::vel + 1), x_est(ix::vel + 2), t.wind_ned_m_s(0),
+                          t.wind_ned_m_s(1), t.wind_ned_m_s(2), tilt, t.on_ground ? 1.0 : 0.0, ctrl_mass};
+    res.trajectory.insert(res.trajectory.end(), std::begin(row), std::end(row));
+  };
+  // Metrics accumulate at the record rate (eq. 20 by the trapezoidal rule).
+  double prev_err2 = 0;
+  auto observe = [&](const PlantTruth& t, double ctrl_mass) {
+    const Vec3 ref = scenario.reference.position(t.t_s);
+    const double err = (t.position_ned_m - ref).norm();
+    if (last_rec_t >= 0) rms_acc += 0.5 * (prev_err2 + err * err) * (t.t_s - last_rec_t);
+    prev_err2 = err * err;
+    last_rec_t = t.t_s;
+    const double tilt = tilt_from_vertical(t.q_body_to_ned);
+    M.max_tilt_deg = std::max(M.max_tilt_deg, rad2deg(tilt));
+    M.max_body_rate_deg_s = std::max(M.max_body_rate_deg_s, rad2deg(t.omega_body_rad_s.norm()));
+    M.max_position_error_m = std::max(M.max_position_error_m, err);
+    for (int i = 0; i < 3; ++i) M.peak_gimbal_deg[i] = std::max(M.peak_gimbal_deg[i], rad2deg(std::abs(t.gimbal_rad(i))));
+    M.min_fuel_kg = std::min(M.min_fuel_kg, t.fuel_kg);
+    if (tilt > S.max_tilt_rad) fail("tilt above " + std::to_string(rad2deg(S.max_tilt_rad)) + " deg", t.t_s);
+    if (t.omega_body_rad_s.norm() > S.max_body_rate_rad_s) fail("body rate above the threshold", t.t_s);
+    if (err > S.max_position_error_m) fail("position error above " + std::to_string(S.max_position_error_m) + " m", t.t_s);
+    record(t, ctrl_mass);
+  };
+  observe(plant.truth(), model.mass_properties(fuel_believed).mass_kg);
+
+  const int n_steps = static_cast<int>(std::llround(T_end / Ts));
+  bool aborted = false;
+  for (int k = 0; k < n_steps && !aborted; ++k) {
+    const double t_k = k * Ts;
+    // Estimator update with everything sampled since the last instant.
+    est->update(t_k, u_applied, samples);
+    samples.clear();
+    x_est = est->state();
+    const double mass = model.mass_properties(fuel_believed).mass_kg;
+    // Controller.
+    const auto t0 = std::chrono::steady_clock::now();
+    Input u_new;
+    if (nmpc) {
+      nmpc->step(t_k, x_est, u_applied, mass, u_new);
+      const NmpcInfo& info = nmpc->info();
+      res.qp_iterations.push_back(info.qp_iterations);
+      res.sqp_iterations.push_back(info.sqp_iterations);
+      if (!is_optimized(info.status)) ++M.controller_failures;
+    } else {
+      u_new = pid->step(t_k, x_est, mass);
+    }
+    const double solve_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    res.solve_time_s.push_back(solve_s);
+    if (!u_new.allFinite()) {
+      fail("controller returned a non-finite command", t_k);
+      u_new = u_applied;
+    }
+    u_pending = u_new;
+    const double delay = std::min(0.999 * Ts, config.measured_delay ? solve_s : config.compute_delay_s);
+    // Advance the plant: the old command until the delay has passed, then the new one.
+    const double t_switch = t_k + delay;
+    const double t_next = (k + 1) * Ts;
+    double t = t_k;
+    while (t < t_next - 1e-12) {
+      double t_to = std::min(t_next, std::floor((t + 1e-9) / config.record_dt_s + 1) * config.record_dt_s);
+      if (t < t_switch - 1e-12 && t_to > t_switch) t_to = t_switch;
+      const Input& u = t < t_switch - 1e-12 ? u_applied : u_pending;
+      const double t_prev = plant.time_s();
+      const IntegratorStatus st = plant.step(t_to, u, samples);
+      fuel_believed -= believed_flow(u) * (plant.time_s() - t_prev);
+      if (st != IntegratorStatus::ok) {
+        fail(std::string("plant integration failed: ") + to_string(st), t);
+        aborted = true;
+        break;
+      }
+      t = plant.time_s();
+      if (t >= t_switch - 1e-12) u_applied = u_pending;
+      const double rec_pos = t / config.record_dt_s;
+      if (std::abs(rec_pos - std::round(rec_pos)) < 1e-6) {
+        const PlantTruth tr = plant.truth();
+        observe(tr, model.mass_properties(fuel_believed).mass_kg);
+        if (!std::isfinite(tr.position_ned_m.norm()) ||
+            (tr.position_ned_m - scenario.reference.position(t)).norm() > config.abort_position_error_m) {
+          fail("diverged", t);
+          aborted = true;
+          break;
+        }
+      }
+    }
+    u_applied = u_pending;
+  }
+
+  const PlantTruth end = plant.truth();
+  M.t_end_s = end.t_s;
+  const Vec3 ref_end = scenario.reference.position(end.t_s);
+  M.landing_error_xy_m = (end.position_ned_m.head<2>() - ref_end.head<2>()).norm();
+  M.fuel_used_kg = vehicle.fuel_initial_kg - end.fuel_kg;
+  M.fuel_used_fraction = vehicle.fuel_initial_kg > 0 ? M.fuel_used_kg / vehicle.fuel_initial_kg : 0;
+  M.rms_position_error_m = end.t_s > 0 ? std::sqrt(rms_acc / end.t_s) : 0;
+  M.touchdown_speed_m_s = plant.contact().touchdown_vertical_speed_m_s;
+  M.final_vertical_speed_m_s = end.velocity_ned_m_s(2);
+  if (M.touchdown_speed_m_s > S.touchdown_max_vertical_speed_m_s) fail("touchdown too fast", end.t_s);
+  if (plant.contact().tipped_over) fail("tipped over on the ground", end.t_s);
+  if (aborted && M.stable) fail("run aborted", end.t_s);
+  std::vector<double> qp(res.qp_iterations.begin(), res.qp_iterations.end());
+  std::vector<double> sqp(res.sqp_iterations.begin(), res.sqp_iterations.end());
+  M.qp_iterations_median = percentile(qp, 0.5);
+  M.qp_iterations_p99 = percentile(qp, 0.99);
+  M.sqp_iterations_median = percentile(sqp, 0.5);
+  M.sqp_iterations_p99 = percentile(sqp, 0.99);
+  M.solve_time_median_s = percentile(res.solve_time_s, 0.5);
+  M.solve_time_p99_s = percentile(res.solve_time_s, 0.99);
+  return res;
+}
+
+std::vector<ClosedLoopResult> run_closed_loop_batch(const VehicleParams& vehicle, const ControllerParams& controller,
+                                                    const ScenarioParams& scenario, const ClosedLoopConfig& config,
+                                                    const std::vector<std::uint64_t>& seeds, int threads,
+                                                    bool keep_trajectories) {
+  std::vector<ClosedLoopResult> out(seeds.size());
+  std::vector<std::string> errors(seeds.size());
+  const int n = threads > 0 ? threads : std::max(1u, std::thread::hardware_concurrency());
+  std::atomic<size_t> next{0};
+  auto worker = [&]() {
+    for (size_t i = next++; i < seeds.size(); i = next++) {
+      try {
+        out[i] = run_closed_loop(vehicle, controller, scenario, config, seeds[i]);
+        if (!keep_trajectories) {
+          out[i].trajectory.clear();
+          out[i].trajectory.shrink_to_fit();
+        }
+      } catch (const std::exception& e) {
+        errors[i] = e.what();
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int i = 0; i < std::min<int>(n, static_cast<int>(seeds.size())); ++i) pool.emplace_back(worker);
+  for (auto& t : pool) t.join();
+  for (size_t i = 0; i < seeds.size(); ++i)
+    if (!errors[i].empty()) throw std::runtime_error("seed " + std::to_string(seeds[i]) + ": " + errors[i]);
+  return out;
+}
+
+}  // namespace vtvl

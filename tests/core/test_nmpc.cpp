@@ -1,0 +1,461 @@
+// Tests of the NMPC (paper section 3, Table 1): RK4 sensitivities against
+// finite differences, KKT convergence from random states near hover, the
+// constraints, move blocking, no heap allocation in step(), a closed loop on
+// the prediction model itself, and the safe command on garbage input.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cmath>
+#include <cstdlib>
+#include <random>
+
+#include "control/nmpc_prediction.hpp"
+#include "test_support.hpp"
+#include "vtvl/controller.hpp"
+#include "vtvl/errors.hpp"
+#include "vtvl/model.hpp"
+#include "vtvl/nmpc.hpp"
+#include "vtvl/quaternion.hpp"
+#include "vtvl/vtvl.h"
+
+// ---- heap-allocation counter at the malloc level ----
+// test_qp.cpp owns the global operator new/delete (one definition per binary);
+// they call malloc, so counting malloc sees them and everything else. Without
+// ASan, malloc/calloc/realloc are replaced by forwarders to glibc's own
+// allocator (the documented way to replace malloc); under ASan its hooks count.
+namespace {
+std::atomic<bool> g_count_mallocs{false};
+std::atomic<long> g_mallocs{0};
+inline void note_malloc() {
+  if (g_count_mallocs.load(std::memory_order_relaxed)) g_mallocs.fetch_add(1, std::memory_order_relaxed);
+}
+}  // namespace
+
+#if defined(__SANITIZE_ADDRESS__)
+extern "C" int __sanitizer_install_malloc_and_free_hooks(void (*malloc_hook)(const volatile void*, size_t),
+                                                         void (*free_hook)(const volatile void*));
+namespace {
+void asan_malloc_hook(const volatile void*, size_t) { note_malloc(); }
+void asan_free_hook(const volatile void*) {}
+const int g_hooks_installed = __sanitizer_install_malloc_and_free_hooks(asan_malloc_hook, asan_free_hook);
+}  // namespace
+#else
+extern "C" {
+void* __libc_malloc(size_t);
+void* __libc_calloc(size_t, size_t);
+void* __libc_realloc(void*, size_t);
+void __libc_free(void*);
+void* malloc(size_t n) {
+  note_malloc();
+  return __libc_malloc(n);
+}
+void* calloc(size_t n, size_t s) {
+  note_malloc();
+  return __libc_calloc(n, s);
+}
+void* realloc(void* p, size_t n) {
+  note_malloc();
+  return __libc_realloc(p, n);
+}
+void free(void* p) { __libc_free(p); }
+}
+#endif
+
+namespace {
+
+using namespace vtvl;
+
+struct Paper {
+  VehicleParams vehicle = vtvl_test::paper_vehicle();
+  ControllerParams controller = load_controller_file(vtvl_test::paper_file("controller.json"));
+  VehicleModel model{vehicle, kStandardGravity, false};
+  double mass = model.mass_properties(vehicle.fuel_initial_kg).mass_kg;
+  NmpcSettings settings() const {
+    NmpcSettings s = nmpc_settings(controller.nmpc);
+    s.max_solve_time_s = 0;  // tests never depend on time
+    return s;
+  }
+};
+
+Reference step_reference(const Vec3& p) {
+  Reference r;
+  r.waypoints.push_back(Waypoint{0.0, p});
+  return r;
+}
+
+Input hover_input(const VehicleModel& m, double mass) { return Input(0, 0, 0, m.hover_trim(mass).throttle_ratio); }
+
+// A random state near hover: attitude within a few degrees, small rates,
+// offsets in position and velocity, gimbal and throttle near trim.
+State random_near_hover(const VehicleModel& model, double mass, std::mt19937& gen) {
+  std::uniform_real_distribution<double> U(-1.0, 1.0);
+  State x = model.hover_state(mass);
+  const Vec3 rv(deg2rad(3) * U(gen), deg2rad(3) * U(gen), deg2rad(3) * U(gen));
+  const double a = rv.norm();
+  Vec4 dq(std::cos(a / 2), 0, 0, 0);
+  if (a > 0) dq.tail<3>() = std::sin(a / 2) * rv / a;
+  x.segment<4>(ix::q) = quat_multiply<double>(x.segment<4>(ix::q), dq);
+  for (int i = 0; i < 3; ++i) {
+    x(ix::omega + i) = deg2rad(1) * U(gen);
+    x(ix::pos + i) = 0.3 * U(gen);
+    x(ix::vel + i) = 0.2 * U(gen);
+    x(ix::gimbal + i) = deg2rad(0.5) * U(gen);
+  }
+  x(ix::throttle) += 0.01 * U(gen);
+  return x;
+}
+
+// Constraint checks on the returned plan.
+void expect_plan_feasible(const NmpcSettings& s, const NmpcSolution& sol, const Input& u_prev, double tol) {
+  const int N = s.horizon;
+  for (int k = 0; k < N; ++k) {
+    const Input uk = sol.u.col(k);
+    const Input ukm = k == 0 ? u_prev : Input(sol.u.col(k - 1));
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_LE(std::abs(uk(i)), s.gimbal_abs_max_rad(i) + tol) << "k " << k << " axis " << i;
+      EXPECT_LE(std::abs(uk(i) - ukm(i)), s.gimbal_rate_abs_max_rad_s(i) * s.sample_time_s + tol) << "k " << k;
+    }
+    EXPECT_GE(uk(3), s.throttle_min - tol);
+    EXPECT_LE(uk(3), s.throttle_max + tol);
+  }
+  EXPECT_GE(sol.slack, -tol);
+  for (int k = 1; k <= N; ++k) {
+    const Output y = sol.y.col(k);
+    for (int i = 0; i < 3; ++i) EXPECT_LE(std::abs(y(i)), s.omega_abs_max_rad_s(i) + sol.slack + tol);
+    EXPECT_LE(y(5), s.position_down_max_m + sol.slack + tol);
+    for (int i = 0; i < 2; ++i) EXPECT_LE(std::abs(y(6 + i)), s.velocity_horizontal_abs_max_m_s(i) + sol.slack + tol);
+  }
+}
+
+TEST(NmpcPrediction, SensitivityMatchesFiniteDifferences) {
+  Paper p;
+  nmpc::Prediction pred;
+  pred.model = &p.model;
+  pred.mp = p.model.mass_properties(p.vehicle.fuel_initial_kg);
+  std::mt19937 gen(3);
+  const State x = random_near_hover(p.model, p.mass, gen);
+  Input u = hover_input(p.model, p.mass);
+  u.head<3>() << 0.02, -0.05, 0.04;
+  State xn;
+  nmpc::Sens S;
+  pred.simulate_with_sensitivity(x, u, xn, S);
+  State xs;
+  pred.simulate(x, u, xs);
+  EXPECT_LT((xs - xn).cwiseAbs().maxCoeff(), 1e-14);
+  const double h = 1e-6;
+  for (int j = 0; j < kNx + kNu; ++j) {
+    State xp = x, xm = x;
+    Input up = u, um = u;
+    if (j < kNx) {
+      xp(j) += h;
+      xm(j) -= h;
+    } else {
+      up(j - kNx) += h;
+      um(j - kNx) -= h;
+    }
+    State fp, fm;
+    pred.simulate(xp, up, fp);
+    pred.simulate(xm, um, fm);
+    const State fd = (fp - fm) / (2 * h);
+    for (int i = 0; i < kNx; ++i) EXPECT_NEAR(S(i, j), fd(i), 1e-6 * (1 + std::abs(fd(i)))) << i << "," << j;
+  }
+}
+
+TEST(Nmpc, SettingsValidation) {
+  Paper p;
+  NmpcSettings s = p.settings();
+  EXPECT_NO_THROW(s.validate(p.vehicle));
+  s.rk4_substeps = 3;  // h omega_n = 0.0333 * 62.8 = 2.09 > 1.6
+  EXPECT_THROW(s.validate(p.vehicle), InputError);
+  s = p.settings();
+  s.control_horizon_blocks = {4, 5};
+  try {
+    s.validate();
+    FAIL() << "blocks summing to more than N accepted";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.key_path(), "control_horizon_blocks");
+  }
+  s = p.settings();
+  s.weights.slack = 0;
+  EXPECT_THROW(s.validate(), InputError);
+  s = p.settings();
+  s.throttle_min = 1.2;
+  EXPECT_THROW(s.validate(), InputError);
+  Nmpc n;
+  EXPECT_THROW(n.setup(p.vehicle, s), InputError);
+}
+
+TEST(Nmpc, ConvergesToKktToleranceFromRandomStatesNearHover) {
+  Paper p;
+  NmpcSettings s = p.settings();
+  s.max_sqp_iterations = 30;
+  const Reference ref = step_reference(Vec3(0.2, -0.3, -0.5));
+  Nmpc nmpc;
+  nmpc.setup(p.vehicle, s, &ref);
+  EXPECT_EQ(nmpc.dims().num_variables, (8 + 1) * kNx + 2 * kNu + 1);
+  std::mt19937 gen(2024);
+  for (int trial = 0; trial < 20; ++trial) {
+    nmpc.reset();
+    const State x0 = random_near_hover(p.model, p.mass, gen);
+    const Input u_prev = hover_input(p.model, p.mass);
+    Input u;
+    const NmpcStatus st = nmpc.step(0.0, x0, u_prev, p.mass, u);
+    const NmpcInfo& info = nmpc.info();
+    EXPECT_EQ(st, NmpcStatus::solved) << "trial " << trial << ": " << to_string(st) << " kkt " << info.kkt_residual;
+    EXPECT_LE(info.kkt_residual, 1e-6) << "trial " << trial;
+    EXPECT_EQ(info.command_source, NmpcCommandSource::optimized);
+    EXPECT_GE(info.sqp_iterations, 1);
+    EXPECT_TRUE(u.allFinite());
+    expect_plan_feasible(s, nmpc.solution(), u_prev, 1e-7);
+    // The plan is a trajectory of the prediction model: defects at the tolerance.
+    nmpc::Prediction pred;
+    pred.model = &p.model;
+    pred.mp = p.model.mass_properties(p.model.fuel_for_mass(p.mass));
+    for (int k = 0; k < s.horizon; ++k) {
+      State xn;
+      pred.simulate(nmpc.solution().x.col(k), nmpc.solution().u.col(k), xn);
+      EXPECT_LT((xn - nmpc.solution().x.col(k + 1)).cwiseAbs().maxCoeff(), 1e-6) << "trial " << trial << " k " << k;
+    }
+    EXPECT_LT((nmpc.solution().x.col(0) - x0).cwiseAbs().maxCoeff(), 1e-9);
+  }
+}
+
+TEST(Nmpc, MoveBlocking) {
+  Paper p;
+  const Reference ref = step_reference(Vec3(0.5, -1.0, -1.0));
+  std::mt19937 gen(7);
+  const State x0 = random_near_hover(p.model, p.mass, gen);
+  const Input u_prev = hover_input(p.model, p.mass);
+  for (const std::vector<int>& blocks : {std::vector<int>{4, 2}, std::vector<int>(8, 1), std::vector<int>{3}}) {
+    NmpcSettings s = p.settings();
+    s.control_horizon_blocks = blocks;
+    s.max_sqp_iterations = 30;
+    Nmpc nmpc;
+    nmpc.setup(p.vehicle, s, &ref);
+    Input u;
+    EXPECT_EQ(nmpc.step(0.0, x0, u_prev, p.mass, u), NmpcStatus::solved);
+    EXPECT_EQ(nmpc.dims().blocks, static_cast<int>(blocks.size()));
+    const MatX& us = nmpc.solution().u;
+    // Expected block of each step: the listed lengths, the last extended to N.
+    std::vector<int> block_of(8);
+    int k0 = 0;
+    for (size_t b = 0; b < blocks.size(); ++b) {
+      const int len = b + 1 == blocks.size() ? 8 - k0 : blocks[b];
+      for (int k = k0; k < k0 + len; ++k) block_of[k] = static_cast<int>(b);
+      k0 += len;
+    }
+    for (int k = 1; k < 8; ++k) {
+      const double d = (us.col(k) - us.col(k - 1)).cwiseAbs().maxCoeff();
+      if (block_of[k] == block_of[k - 1]) EXPECT_EQ(d, 0.0) << "k " << k;
+      else EXPECT_GT(d, 1e-8) << "moves at a block start, k " << k;
+    }
+    expect_plan_feasible(s, nmpc.solution(), u_prev, 1e-7);
+  }
+}
+
+TEST(Nmpc, StepDoesNotAllocate) {
+  Paper p;
+  for (const NmpcMethod method : {NmpcMethod::sqp, NmpcMethod::rti}) {
+    NmpcSettings s = p.settings();
+    s.method = method;
+    const Reference ref = step_reference(Vec3(0, -1, -3));
+    Nmpc nmpc;
+    g_mallocs = 0;
+    g_count_mallocs = true;
+    nmpc.setup(p.vehicle, s, &ref);
+    g_count_mallocs = false;
+    EXPECT_GT(g_mallocs.load(), 0);  // the counter works: setup allocates
+    nmpc::Prediction pred;
+    pred.model = &p.model;
+    pred.mp = p.model.mass_properties(p.model.fuel_for_mass(p.mass));
+    State x = p.model.hover_state(p.mass);
+    Input u = hover_input(p.model, p.mass);
+    for (int k = 0; k < 6; ++k) {
+      Input un;
+      g_mallocs = 0;
+      g_count_mallocs = true;
+      nmpc.step(0.1 * k, x, u, p.mass, un);
+      if (method == NmpcMethod::rti) nmpc.prepare(0.1 * (k + 1), p.mass);
+      g_count_mallocs = false;
+      EXPECT_EQ(g_mallocs.load(), 0) << to_string(method) << " step " << k;
+      EXPECT_TRUE(is_optimized(nmpc.info().status));
+      u = un;
+      State xn;
+      pred.simulate(x, u, xn);
+      x = xn;
+    }
+    // The failure path allocates nothing either.
+    State bad = x;
+    bad(ix::vel) = NAN;
+    Input un;
+    g_mallocs = 0;
+    g_count_mallocs = true;
+    nmpc.step(1.0, bad, u, p.mass, un);
+    g_count_mallocs = false;
+    EXPECT_EQ(g_mallocs.load(), 0);
+  }
+}
+
+// Closed loop on the prediction model (same RK4): from hover at the origin to
+// a step reference [0, -1, -3]; settles within 10 s to 5 cm and stays.
+// Table 1's horizon (8 x 0.1 s) is too short for that with Table 1's weights:
+// the lateral (east) error is still 0.34 m at 10 s (slow but monotone). The
+// test therefore predicts 16 samples (blocks [4, 2], the second held to the end).
+void closed_loop(NmpcMethod method, double t_end, double settle_by_s) {
+  Paper p;
+  NmpcSettings s = p.settings();
+  s.method = method;
+  s.horizon = 16;
+  const Vec3 target(0, -1, -3);
+  const Reference ref = step_reference(target);
+  Nmpc nmpc;
+  nmpc.setup(p.vehicle, s, &ref);
+  nmpc::Prediction plant;
+  plant.model = &p.model;
+  plant.mp = p.model.mass_properties(p.model.fuel_for_mass(p.mass));
+  State x = p.model.hover_state(p.mass);
+  Input u = hover_input(p.model, p.mass);
+  double last_outside_s = 0;
+  const int steps = static_cast<int>(std::lround(t_end / s.sample_time_s));
+  for (int k = 0; k < steps; ++k) {
+    const double t = k * s.sample_time_s;
+    if ((x.segment<3>(ix::pos) - target).norm() >= 0.05) last_outside_s = t;
+    Input un;
+    const NmpcStatus st = nmpc.step(t, x, u, p.mass, un);
+    ASSERT_TRUE(is_optimized(st)) << "t " << t << " " << to_string(st);
+    ASSERT_TRUE(un.allFinite());
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_LE(std::abs(un(i)), s.gimbal_abs_max_rad(i));
+      EXPECT_LE(std::abs(un(i) - u(i)), s.gimbal_rate_abs_max_rad_s(i) * s.sample_time_s + 1e-9);
+    }
+    EXPECT_GE(un(3), s.throttle_min);
+    EXPECT_LE(un(3), s.throttle_max);
+    const double slack = nmpc.info().slack;
+    u = un;
+    State xn;
+    plant.simulate(x, u, xn);
+    x = xn;
+    // The new state is the plan's x_1: its soft-bound violation is covered by the slack.
+    const Output y = VehicleModel::output(x);
+    double viol = 0;
+    for (int i = 0; i < 3; ++i) viol = std::max(viol, std::abs(y(i)) - s.omega_abs_max_rad_s(i));
+    viol = std::max(viol, y(5) - s.position_down_max_m);
+    for (int i = 0; i < 2; ++i) viol = std::max(viol, std::abs(y(6 + i)) - s.velocity_horizontal_abs_max_m_s(i));
+    EXPECT_LE(viol, slack + 1e-6) << "t " << t;
+  }
+  EXPECT_LE(last_outside_s, settle_by_s) << to_string(method);
+  EXPECT_LT((x.segment<3>(ix::pos) - target).norm(), 0.05);
+}
+
+TEST(Nmpc, ClosedLoopOnPredictionModelSettlesSqp) { closed_loop(NmpcMethod::sqp, 14.0, 10.0); }
+TEST(Nmpc, ClosedLoopOnPredictionModelSettlesRti) { closed_loop(NmpcMethod::rti, 14.0, 10.0); }
+
+TEST(Nmpc, GarbageStateGivesSafeCommand) {
+  Paper p;
+  const NmpcSettings s = p.settings();
+  const Reference ref = step_reference(Vec3(0, -1, -3));
+  const Input u_prev = hover_input(p.model, p.mass);
+  State bad = p.model.hover_state(p.mass);
+  bad(ix::omega + 1) = NAN;
+  auto expect_safe = [&](const Input& u) {
+    ASSERT_TRUE(u.allFinite());
+    for (int i = 0; i < 3; ++i) EXPECT_LE(std::abs(u(i)), s.gimbal_abs_max_rad(i));
+    EXPECT_GE(u(3), s.throttle_min);
+    EXPECT_LE(u(3), s.throttle_max);
+  };
+  {  // cold: hover trim
+    Nmpc nmpc;
+    nmpc.setup(p.vehicle, s, &ref);
+    Input u;
+    EXPECT_EQ(nmpc.step(0.0, bad, u_prev, p.mass, u), NmpcStatus::invalid_input);
+    EXPECT_FALSE(is_optimized(nmpc.info().status));
+    EXPECT_EQ(nmpc.info().command_source, NmpcCommandSource::hover_trim);
+    expect_safe(u);
+    EXPECT_NEAR(u(3), p.model.hover_trim(p.mass).throttle_ratio, 1e-12);
+    // NaN mass and NaN u_prev as well.
+    Input u_nan = u_prev;
+    u_nan(1) = NAN;
+    EXPECT_EQ(nmpc.step(0.0, p.model.hover_state(p.mass), u_nan, NAN, u), NmpcStatus::invalid_input);
+    expect_safe(u);
+  }
+  {  // warm: the shifted previous plan
+    Nmpc nmpc;
+    nmpc.setup(p.vehicle, s, &ref);
+    Input u;
+    const State x0 = p.model.hover_state(p.mass);
+    ASSERT_TRUE(is_optimized(nmpc.step(0.0, x0, u_prev, p.mass, u)));
+    const Input planned_next = nmpc.solution().u.col(1);
+    Input uf;
+    EXPECT_EQ(nmpc.step(0.1, bad, u, p.mass, uf), NmpcStatus::invalid_input);
+    EXPECT_EQ(nmpc.info().command_source, NmpcCommandSource::shifted_plan);
+    expect_safe(uf);
+    EXPECT_LT((uf - planned_next).cwiseAbs().maxCoeff(), 1e-12);
+    // An infinite position: same; then a valid state recovers.
+    State inf_state = x0;
+    inf_state(ix::pos) = INFINITY;
+    EXPECT_EQ(nmpc.step(0.2, inf_state, uf, p.mass, u), NmpcStatus::invalid_input);
+    expect_safe(u);
+    EXPECT_TRUE(is_optimized(nmpc.step(0.3, x0, u, p.mass, uf)));
+  }
+  {  // not set up
+    Nmpc nmpc;
+    Input u;
+    EXPECT_EQ(nmpc.step(0.0, bad, u_prev, p.mass, u), NmpcStatus::not_setup);
+    EXPECT_TRUE(u.allFinite());
+  }
+}
+
+TEST(NmpcCApi, SetupStepCleanupAndMisuse) {
+  const std::string vj = vtvl_test::read_json(vtvl_test::paper_file("vehicle.json")).dump();
+  const std::string cj = vtvl_test::read_json(vtvl_test::paper_file("controller.json")).dump();
+  const std::string sj = vtvl_test::read_json(vtvl_test::paper_file("scenario.json")).dump();
+  vtvl_nmpc_settings s;
+  vtvl_nmpc_default_settings(&s);
+  s.max_solve_time_s = 0;
+  vtvl_nmpc_workspace* h = nullptr;
+  ASSERT_EQ(vtvl_nmpc_setup(vj.c_str(), cj.c_str(), sj.c_str(), &s, &h), VTVL_OK) << vtvl_last_error_message();
+  ASSERT_NE(h, nullptr);
+  Paper p;
+  const State x0 = p.model.hover_state(p.mass);
+  const Input up = hover_input(p.model, p.mass);
+  double u[4] = {NAN, NAN, NAN, NAN};
+  vtvl_nmpc_info info;
+  ASSERT_EQ(vtvl_nmpc_step(h, 0.0, x0.data(), up.data(), p.mass, u, &info), VTVL_OK);
+  EXPECT_EQ(info.status, VTVL_NMPC_SOLVED);
+  EXPECT_LE(info.kkt_residual, 1e-6);
+  EXPECT_STREQ(vtvl_nmpc_status_string(info.status), "solved");
+  // The same step in C++ gives the same command.
+  const ScenarioParams sc = load_scenario_file(vtvl_test::paper_file("scenario.json"));
+  NmpcSettings ns = p.settings();
+  Nmpc n;
+  n.setup(p.vehicle, ns, &sc.reference);
+  Input uc;
+  n.step(0.0, x0, up, p.mass, uc);
+  for (int i = 0; i < 4; ++i) EXPECT_DOUBLE_EQ(u[i], uc(i));
+  // Garbage state: OK call, failure status, safe finite command.
+  State bad = x0;
+  bad(0) = NAN;
+  ASSERT_EQ(vtvl_nmpc_step(h, 0.1, bad.data(), up.data(), p.mass, u, &info), VTVL_OK);
+  EXPECT_EQ(info.status, VTVL_NMPC_INVALID_INPUT);
+  EXPECT_EQ(info.command_source, VTVL_NMPC_COMMAND_SHIFTED_PLAN);
+  for (double v : u) EXPECT_TRUE(std::isfinite(v));
+  // Misuse.
+  EXPECT_EQ(vtvl_nmpc_step(nullptr, 0.0, x0.data(), up.data(), p.mass, u, &info), VTVL_ERROR_NULL_ARGUMENT);
+  EXPECT_EQ(vtvl_nmpc_step(h, 0.0, nullptr, up.data(), p.mass, u, &info), VTVL_ERROR_NULL_ARGUMENT);
+  EXPECT_EQ(vtvl_nmpc_cleanup(h), VTVL_OK);
+  vtvl_nmpc_workspace* h2 = nullptr;
+  EXPECT_EQ(vtvl_nmpc_setup("{not json", cj.c_str(), nullptr, nullptr, &h2), VTVL_ERROR_INVALID_INPUT);
+  EXPECT_EQ(h2, nullptr);
+  EXPECT_GT(std::string(vtvl_last_error_message()).size(), 0u);
+  EXPECT_EQ(vtvl_nmpc_setup(vj.c_str(), nullptr, nullptr, nullptr, &h2), VTVL_ERROR_NULL_ARGUMENT);
+  s.rk4_substeps = 2;  // too coarse for the 10 Hz servo
+  EXPECT_EQ(vtvl_nmpc_setup(vj.c_str(), cj.c_str(), nullptr, &s, &h2), VTVL_ERROR_INVALID_INPUT);
+  EXPECT_NE(std::string(vtvl_last_error_message()).find("rk4_substeps"), std::string::npos);
+  ASSERT_EQ(vtvl_nmpc_setup(vj.c_str(), cj.c_str(), nullptr, nullptr, &h2), VTVL_OK);
+  EXPECT_EQ(vtvl_nmpc_step(h2, 0.0, x0.data(), up.data(), p.mass, u, &info), VTVL_ERROR_NO_REFERENCE);
+  vtvl_nmpc_cleanup(h2);
+  EXPECT_STREQ(vtvl_error_string(VTVL_ERROR_NOT_SETUP), "not set up");
+  EXPECT_EQ(vtvl_nmpc_cleanup(nullptr), VTVL_OK);
+}
+
+}  // namespace
