@@ -1,6 +1,7 @@
 """The `vtvl` command line.
 
     vtvl vehicle show [FILE] [--json] [--fuel KG]   mass properties and hover trim
+    vtvl simulate --scenario II [--seeds N] [--out DIR]   closed-loop flights, metrics, figures
     vtvl demo [--out DIR]                           the main job on the shipped defaults
 """
 from __future__ import annotations
@@ -71,6 +72,20 @@ def cmd_vehicle_show(args) -> int:
     return 0
 
 
+def cmd_simulate(args) -> int:
+    from vtvl.simulate import print_table, progress_bar, simulate, write_outputs
+    seeds = list(range(args.seed, args.seed + args.seeds))
+    run = simulate(args.scenario, seeds=seeds, vehicle=args.vehicle, controller=args.controller,
+                   scenario_file=args.scenario_file, estimator=args.estimator, nmpc_method=args.method or "",
+                   compute_delay_s=args.delay, measured_delay=args.measured_delay, threads=args.threads,
+                   progress=progress_bar if len(seeds) > 1 else None)
+    print_table(run)
+    paths = write_outputs(run, Path(args.out), figures=not args.no_figures)
+    for k, p in paths.items():
+        print(f"  {k}: {p}")
+    return 0
+
+
 def cmd_demo(args) -> int:
     from vtvl.demo import run_demo
     return run_demo(Path(args.out))
@@ -87,6 +102,23 @@ def build_parser() -> argparse.ArgumentParser:
     show.add_argument("--json", action="store_true", help="print JSON instead of a table")
     show.add_argument("--fuel", type=float, default=None, help="fuel on board [kg] (default: initial)")
     show.set_defaults(func=cmd_vehicle_show)
+
+    sim = sub.add_parser("simulate", help="closed-loop flights of a scenario (plant -> EKF -> NMPC)")
+    sim.add_argument("--scenario", default="I", help="scenario label of the scenario file (I, II, III, IV, pid, ...)")
+    sim.add_argument("--seeds", type=int, default=1, help="number of Monte Carlo seeds (default 1)")
+    sim.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
+    sim.add_argument("--vehicle", default=None, help="vehicle JSON (default: jobs/paper/vehicle.json)")
+    sim.add_argument("--controller", default=None, help="controller JSON (default: the scenario's)")
+    sim.add_argument("--scenario-file", default=None, help="scenario JSON (default: jobs/paper/scenario.json)")
+    sim.add_argument("--estimator", default="ekf", choices=["ekf", "truth"], help="state estimate the controller sees")
+    sim.add_argument("--method", default=None, choices=["sqp", "rti"], help="NMPC method (default: the controller file's)")
+    sim.add_argument("--delay", type=float, default=0.01, help="fixed compute delay [s] (default 0.01)")
+    sim.add_argument("--measured-delay", action="store_true",
+                     help="apply the measured solve time as the delay (non-deterministic)")
+    sim.add_argument("--threads", type=int, default=0, help="C++ threads for Monte Carlo (default: all cores)")
+    sim.add_argument("--out", default="out/simulate", help="output folder (default: out/simulate)")
+    sim.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    sim.set_defaults(func=cmd_simulate)
 
     demo = sub.add_parser("demo", help="run the main job on the shipped defaults")
     demo.add_argument("--out", default="out/demo", help="output folder (default: out/demo)")

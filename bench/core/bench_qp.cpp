@@ -113,4 +113,3 @@ BENCHMARK(BM_QpSetupOcp)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 
-BENCHMARK_MAIN();

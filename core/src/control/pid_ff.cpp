@@ -11,10 +11,10 @@ namespace vtvl {
 PidGains default_pid_gains() {
   PidGains g;
   g.position_kp = Vec3(1.2, 1.2, 2.0);
-  g.position_ki = Vec3(0.15, 0.15, 0.4);
+  g.position_ki = Vec3(0.2, 0.2, 0.4);
   g.position_kd = Vec3(1.8, 1.8, 2.4);
   g.attitude_kp = Vec3(16.0, 25.0, 25.0);
-  g.attitude_ki = Vec3(0.5, 1.0, 1.0);
+  g.attitude_ki = Vec3(1.0, 2.0, 2.0);
   g.attitude_kd = Vec3(8.0, 9.0, 9.0);
   return g;
 }
@@ -36,7 +36,7 @@ Input PidFf::step(double t, const State& x, double mass_kg) {
   const Vec3 e_p = reference_.position(t) - p;
   const Vec3 e_v = reference_.velocity(t) - v;
   s_.position_integral += e_p * dt_;
-  s_.position_integral = s_.position_integral.cwiseMax(-2.0).cwiseMin(2.0);  // anti wind-up
+  s_.position_integral = s_.position_integral.cwiseMax(-3.0).cwiseMin(3.0);  // anti wind-up
   Vec3 a_cmd = k_.position_kp.cwiseProduct(e_p) + k_.position_ki.cwiseProduct(s_.position_integral) +
                k_.position_kd.cwiseProduct(e_v);
   // Limit the horizontal demand to keep the tilt moderate.
@@ -57,7 +57,8 @@ Input PidFf::step(double t, const State& x, double mass_kg) {
   const Vec4 q_e = quat_multiply<double>(q_d_inv, q);  // rotation from desired to actual, body axes
   const Vec3 e_q = 2.0 * (q_e(0) >= 0 ? 1.0 : -1.0) * q_e.tail<3>();
   s_.attitude_integral += e_q * dt_;
-  s_.attitude_integral = s_.attitude_integral.cwiseMax(-0.3).cwiseMin(0.3);
+  // Room for the steady gimbal a CG offset needs (about 3 deg for 2 cm).
+  s_.attitude_integral = s_.attitude_integral.cwiseMax(-1.0).cwiseMin(1.0);
   const Vec3 w = x.segment<3>(ix::omega);
   const MassProperties mp = model_.mass_properties(model_.fuel_for_mass(mass_kg));
   const Mat3& J = mp.inertia_kgm2;

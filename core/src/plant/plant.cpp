@@ -57,6 +57,17 @@ struct Plant::Impl {
   std::deque<std::pair<double, double>> throttle_history;  // (time, throttle command) for the delay
   double throttle_before_history = 0;
   Input u_held = Input::Zero();
+  // Mass properties frozen over one sensor tick (5 ms; the fuel burnt in it
+  // changes the mass by about 3e-6 of itself): the right-hand side is hot.
+  MassProperties mp_tick;
+  Mat3 J_inv_tick = Mat3::Identity();
+  Mat3 R_misalignment = Mat3::Identity();
+  std::vector<Vec3> engine_y_axes;   // install * e_y per engine (trim servo axis)
+  void freeze_mass(double fuel, const Vec3& cg_offset) {
+    mp_tick = model.mass_properties(fuel);
+    mp_tick.cg_body_m += cg_offset;
+    J_inv_tick = mp_tick.inertia_kgm2.inverse();
+  }
   double next_imu = 0, next_att = 0, next_pos = 0;  // next sample instants [s]
   long n_imu = 0, n_att = 0, n_pos = 0;             // samples taken (instants are counts x periods)
   bool was_on_ground = true;
@@ -106,8 +117,7 @@ static void plant_rhs(const Plant::Impl& m, const PlantConfig& cfg, double groun
   const double fuel = x(px::fuel);
   const VehicleParams& veh = m.vehicle;
 
-  MassProperties mp = m.model.mass_properties(fuel);
-  mp.cg_body_m += cfg.cg_offset_m;
+  const MassProperties& mp = m.mp_tick;
 
   dx.setZero();
   // Command filter (section 4: first order at the cutoff) on the clamped commands.
@@ -179,17 +189,18 @@ static void plant_rhs(const Plant::Impl& m, const PlantConfig& cfg, double groun
   Forces fr;
   fr.thrust_each = thrust;
   fr.height = height;
-  const Mat3 R_mis = rot_z(cfg.thrust_misalignment_rad(1)) * rot_y(cfg.thrust_misalignment_rad(0));
-  const Mat3 R_gimbal = rot_z(axis_angle(2)) * rot_y(axis_angle(1));
-  const Mat3 R_gimbal_servo = rot_z(x(px::gimbal + 2)) * rot_y(x(px::gimbal + 1));
+  const Mat3 R_gimbal = m.R_misalignment * rot_z(axis_angle(2)) * rot_y(axis_angle(1));
+  const Mat3 R_gimbal_servo = cfg.compliance ? Mat3(rot_z(x(px::gimbal + 2)) * rot_y(x(px::gimbal + 1))) : R_gimbal;
   const double Jg = m.gimbal_frame_inertia, Je = veh.engine_inertia_own_yy_kgm2;
-  for (const EngineGeometry& e : m.engines) {
-    const Vec3 dir = R_mis * R_gimbal * e.install * Vec3(std::cos(axis_angle(0)), 0, -std::sin(axis_angle(0)));
+  const Vec3 local(std::cos(axis_angle(0)), 0, -std::sin(axis_angle(0)));  // R_y(dx) e_x
+  for (size_t k = 0; k < m.engines.size(); ++k) {
+    const EngineGeometry& e = m.engines[k];
+    const Vec3 dir = R_gimbal * (e.install * local);
     const Vec3 f = thrust * dir;
     fr.force_body += f;
     fr.moment_body += (e.position_body_m - mp.cg_body_m).cross(f);
     // Trim servo reaction about the engine's own (radial) y axis.
-    reaction -= Je * gimbal_acc(0) * (R_gimbal_servo * e.install * Vec3::UnitY());
+    reaction -= (Je * gimbal_acc(0)) * (R_gimbal_servo * m.engine_y_axes[k]);
   }
   // Pitch (about the yawed y axis) and yaw (about body z) servo reactions.
   reaction -= Jg * gimbal_acc(1) * (rot_z(x(px::gimbal + 2)) * Vec3::UnitY());
@@ -247,7 +258,7 @@ static void plant_rhs(const Plant::Impl& m, const PlantConfig& cfg, double groun
 
   // Rotation: Euler's equation for the inertial rate; attitude relative to the site NED.
   const Mat3& J = mp.inertia_kgm2;
-  dx.segment<3>(px::omega_i) = J.inverse() * (fr.moment_body - w_i.cross(J * w_i));
+  dx.segment<3>(px::omega_i) = m.J_inv_tick * (fr.moment_body - w_i.cross(J * w_i));
   dx.segment<4>(px::q) = quat_derivative<double>(Vec4(x.segment<4>(px::q)), w_rel);
   dx(px::fuel) = -fr.fuel_flow;
   if (out_forces) *out_forces = fr;
@@ -264,8 +275,11 @@ Plant::Plant(const VehicleParams& vehicle, const ScenarioParams& scenario, const
   m.site_ecef = frame_.origin_ecef_m;
   m.earth_rate_ecef = config.earth_rotation && !config.flat_earth ? earth_rate_ecef_rad_s() : Vec3::Zero();
   m.earth_rate_ned = m.R_ecef_to_ned * m.earth_rate_ecef;
-  for (const EngineMount& e : engine_mounts(vehicle))
+  for (const EngineMount& e : engine_mounts(vehicle)) {
     m.engines.push_back(EngineGeometry{e.position_body_m, euler_zyx_to_rotation(e.install_euler_rad)});
+    m.engine_y_axes.push_back(m.engines.back().install * Vec3::UnitY());
+  }
+  m.R_misalignment = rot_z(config.thrust_misalignment_rad(1)) * rot_y(config.thrust_misalignment_rad(0));
   m.gimbal_frame_inertia = vtvl::gimbal_frame_inertia(vehicle);
   for (int k = 0; k < 4; ++k) {
     const double a = kPi / 4 + k * kPi / 2;
@@ -348,6 +362,7 @@ void Plant::reset(std::uint64_t seed) {
   m.next_pos = m.dt_pos;
   m.was_on_ground = true;
   m.dp.restart();
+  m.freeze_mass(x_(px::fuel), cfg_.cg_offset_m);
 }
 
 PlantTruth Plant::truth() const {
@@ -405,6 +420,7 @@ IntegratorStatus Plant::step(double t_end, const Input& u, std::vector<SensorSam
         const double ts = h.first + cfg_.throttle_delay_s;
         if (ts > t_ + 1e-12 && ts < t_next) t_next = ts;
       }
+    m.freeze_mass(x_(px::fuel), cfg_.cg_offset_m);
     status = m.dp.integrate(rhs, t_, t_next, x_);
     if (status != IntegratorStatus::ok) return status;
     t_ = t_next;

@@ -1,0 +1,178 @@
+"""Closed-loop flights of the paper's scenarios, Monte Carlo summaries, figures.
+
+`simulate(scenario="II", seeds=...)` flies the plant -> EKF -> NMPC (or the
+PID+FF baseline) stack in the C++ core, one flight per seed, on C++ threads.
+Each seed draws sensor noise, turbulence and a CG offset within the
+scenario's bounds; the same seeds serve every configuration (common random
+numbers), so configurations are compared flight for flight.
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from vtvl import _core
+from vtvl.files import PathOrDict, default_path, read_json_source
+
+HEADLINE = ["landing_error_xy_m", "fuel_used_kg", "rms_position_error_m"]
+SUMMARY_METRICS = HEADLINE + ["fuel_used_fraction", "max_tilt_deg", "peak_gimbal_x_deg", "peak_gimbal_y_deg",
+                              "peak_gimbal_z_deg", "touchdown_speed_m_s", "qp_iterations_median",
+                              "qp_iterations_p99", "solve_time_median_s", "solve_time_p99_s", "min_fuel_kg"]
+
+
+@dataclass
+class ScenarioRun:
+    """The flights of one scenario: per-seed metrics, trajectories, summary."""
+    scenario: str
+    runs: list[dict]
+    trajectories: dict[int, pd.DataFrame] = field(default_factory=dict)
+    config: dict = field(default_factory=dict)
+
+    @property
+    def metrics(self) -> pd.DataFrame:
+        return pd.DataFrame([{"seed": r["seed"], **r["metrics"]} for r in self.runs])
+
+    def summary(self) -> dict:
+        return summarize(self.metrics)
+
+
+def t_quantile_975(dof: int) -> float:
+    """Two-sided 95 % Student-t quantile (scipy when present, else a table)."""
+    try:
+        from scipy.stats import t
+        return float(t.ppf(0.975, dof))
+    except ImportError:  # pragma: no cover
+        table = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 9: 2.262, 19: 2.093}
+        return table.get(dof, 1.96)
+
+
+def summarize(df: pd.DataFrame) -> dict:
+    """Mean, standard deviation and 95 % confidence interval of each metric."""
+    out = {"runs": int(len(df)), "stable_runs": int(df["stable"].sum()) if len(df) else 0}
+    n = len(df)
+    for m in SUMMARY_METRICS:
+        if m not in df:
+            continue
+        x = df[m].to_numpy(float)
+        mean = float(np.mean(x)) if n else math.nan
+        std = float(np.std(x, ddof=1)) if n > 1 else 0.0
+        half = t_quantile_975(n - 1) * std / math.sqrt(n) if n > 1 else 0.0
+        out[m] = {"mean": mean, "std": std, "ci95": [mean - half, mean + half]}
+    return out
+
+
+def resolve_case(scenario_doc: dict, scenario_label_path: str, label: str, controller: PathOrDict | None):
+    """(plant, controller kind, controller source, case) of a scenario label."""
+    cases = scenario_doc.get("scenarios", {})
+    if label not in cases:
+        raise _core.InputError(f"{scenario_label_path}: scenarios: no scenario named {label!r} "
+                               f"(have {', '.join(cases)})")
+    case = cases[label]
+    if case.get("nmpc_prediction_includes"):
+        raise _core.InputError(f"{scenario_label_path}: scenarios.{label}.nmpc_prediction_includes: the NMPC "
+                               "prediction model with backlash is not built yet")
+    ctrl = controller
+    if case["weights"] != "initial" and controller is None:
+        base = Path(scenario_label_path).parent if not scenario_label_path.startswith("<") else default_path("scenario").parent
+        ctrl = (base / case["controller_file"]).resolve()
+        if not ctrl.exists():
+            raise _core.InputError(f"{scenario_label_path}: scenarios.{label}.controller_file: {ctrl} does not exist "
+                                   "(run the paper-weights design study to make it)")
+    if ctrl is None:
+        ctrl = default_path("controller")
+    return case["plant"], case.get("controller", "nmpc"), ctrl, case
+
+
+def simulate(scenario: str = "I", seeds=(0,), vehicle: PathOrDict | None = None,
+             controller: PathOrDict | None = None, scenario_file: PathOrDict | None = None,
+             estimator: str = "ekf", nmpc_method: str = "", compute_delay_s: float = 0.01,
+             measured_delay: bool = False, threads: int = 0, keep_trajectories: bool = True,
+             progress=None, **plant_options) -> ScenarioRun:
+    """Fly `scenario` (a label of the scenario file) once per seed."""
+    vtext, _, _ = read_json_source(vehicle if vehicle is not None else default_path("vehicle"), "vehicle")
+    stext, slabel, sdoc = read_json_source(scenario_file if scenario_file is not None else default_path("scenario"),
+                                           "scenario")
+    plant, kind, ctrl_src, case = resolve_case(sdoc, slabel, scenario, controller)
+    ctext, clabel, _ = read_json_source(ctrl_src, "controller")
+    _core.validate_controller(ctext, clabel)
+    seeds = [int(s) for s in seeds]
+    runs: list[dict] = []
+    chunk = max(1, threads or (_os_cpus()))
+    for i in range(0, len(seeds), chunk):
+        part = seeds[i:i + chunk]
+        runs += _core.simulate_closed_loop(vtext, ctext, stext, plant, kind, estimator, nmpc_method, compute_delay_s,
+                                           measured_delay, True, part, threads, keep_trajectories, dict(plant_options))
+        if progress:
+            progress(len(runs), len(seeds))
+    result = ScenarioRun(scenario, [], {}, {"plant": plant, "controller": kind, "controller_file": str(clabel),
+                                            "estimator": estimator, "nmpc_method": nmpc_method or "file",
+                                            "compute_delay_s": compute_delay_s,
+                                            "deterministic": not measured_delay})
+    for r in runs:
+        traj = pd.DataFrame(r.pop("trajectory"), columns=r.pop("columns"))
+        traj["on_ground"] = traj["on_ground"] > 0.5
+        if keep_trajectories:
+            result.trajectories[r["seed"]] = traj
+        result.runs.append(r)
+    return result
+
+
+def _os_cpus() -> int:
+    import os
+    return os.cpu_count() or 1
+
+
+def progress_bar(done: int, total: int, width: int = 30) -> None:
+    filled = int(width * done / max(1, total))
+    sys.stderr.write(f"\r  [{'#' * filled}{'.' * (width - filled)}] {done}/{total} flights")
+    if done >= total:
+        sys.stderr.write("\n")
+    sys.stderr.flush()
+
+
+def write_outputs(run: ScenarioRun, out: Path, figures: bool = True) -> dict:
+    """metrics.json, trajectories (Parquet) and figures in `out`."""
+    out.mkdir(parents=True, exist_ok=True)
+    metrics = {"scenario": run.scenario, "config": run.config,
+               "runs": [{"seed": r["seed"], **r["metrics"]} for r in run.runs], "summary": run.summary()}
+    tmp = out / "metrics.json.tmp"
+    tmp.write_text(json.dumps(metrics, indent=2))
+    tmp.replace(out / "metrics.json")  # never a half-written result
+    paths = {"metrics": out / "metrics.json"}
+    if run.trajectories:
+        frames = [df.assign(seed=seed) for seed, df in run.trajectories.items()]
+        pd.concat(frames).to_parquet(out / "trajectories.parquet", index=False)
+        paths["trajectories"] = out / "trajectories.parquet"
+    if figures and run.trajectories:
+        from vtvl.figures import dispersion_figure, flight_figure
+        first = run.runs[0]["seed"]
+        paths["figure"] = flight_figure(run.trajectories[first], out / f"scenario_{run.scenario}_seed{first}.png",
+                                        f"Scenario {run.scenario} (seed {first})")
+        if len(run.runs) > 1:
+            paths["dispersion"] = dispersion_figure(run, out / f"scenario_{run.scenario}_landing_dispersion.png")
+    return paths
+
+
+def print_table(run: ScenarioRun, file=sys.stdout) -> None:
+    df = run.metrics
+    cols = ["seed"] + HEADLINE + ["max_tilt_deg", "stable"]
+    print(f"scenario {run.scenario} ({run.config['plant']} plant, {run.config['controller']}, "
+          f"{run.config['estimator']}):", file=file)
+    header = f"  {'seed':>6} {'landing xy [m]':>15} {'fuel [kg]':>11} {'RMS [m]':>9} {'tilt [deg]':>11} {'stable':>7}"
+    print(header, file=file)
+    for _, r in df.iterrows():
+        print(f"  {int(r.seed):>6} {r.landing_error_xy_m:>15.4e} {r.fuel_used_kg:>11.4e} {r.rms_position_error_m:>9.4f}"
+              f" {r.max_tilt_deg:>11.2f} {str(bool(r.stable)):>7}" + ("" if r.stable else f"  ({r.reason})"), file=file)
+    if len(df) > 1:
+        s = run.summary()
+        print("  mean +- 95 % CI:", file=file)
+        for m in HEADLINE:
+            lo, hi = s[m]["ci95"]
+            print(f"    {m:<24} {s[m]['mean']:.4e}  [{lo:.4e}, {hi:.4e}]  (sd {s[m]['std']:.2e})", file=file)
+        print(f"    stable on {s['stable_runs']} of {s['runs']} seeds", file=file)
