@@ -33,6 +33,7 @@ class ScenarioRun:
     runs: list[dict]
     trajectories: dict[int, pd.DataFrame] = field(default_factory=dict)
     config: dict = field(default_factory=dict)
+    sensor_logs: dict[int, pd.DataFrame] = field(default_factory=dict)  # measured-log tables (keep_sensors)
 
     @property
     def metrics(self) -> pd.DataFrame:
@@ -115,6 +116,10 @@ def simulate(scenario: str = "I", seeds=(0,), vehicle: PathOrDict | None = None,
                                             "compute_delay_s": compute_delay_s,
                                             "deterministic": not measured_delay})
     for r in runs:
+        if "sensors" in r:
+            from vtvl.plant import COMMAND_COLUMNS, sensor_frame
+            cmds = pd.DataFrame(r.pop("commands"), columns=["time_s"] + COMMAND_COLUMNS)
+            result.sensor_logs[r["seed"]] = sensor_frame(r.pop("sensors"), cmds)
         traj = pd.DataFrame(r.pop("trajectory"), columns=r.pop("columns"))
         traj["on_ground"] = traj["on_ground"] > 0.5
         if keep_trajectories:

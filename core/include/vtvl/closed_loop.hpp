@@ -40,6 +40,7 @@ struct ClosedLoopConfig {
   bool measured_delay = false;      // apply the measured solve time instead (non-deterministic)
   double record_dt_s = 0.01;        // trajectory sample interval [s]
   double abort_position_error_m = 50.0;  // stop a diverged run early [m]
+  bool keep_sensors = false;        // keep every sensor sample and command (flight logs)
 };
 
 struct ClosedLoopMetrics {
@@ -74,6 +75,9 @@ struct ClosedLoopResult {
   std::vector<int> qp_iterations;    // per NMPC step
   std::vector<int> sqp_iterations;   // per NMPC step
   std::vector<double> solve_time_s;  // per controller step
+  std::vector<SensorSample> sensors; // all sensor samples (keep_sensors)
+  std::vector<double> command_times_s;  // instants the applied command changed [s] (keep_sensors)
+  std::vector<Input> commands;          // the command applied from each of those instants (keep_sensors)
 };
 
 // Runs one flight of the scenario with this seed (noise, turbulence, CG draw).

@@ -135,6 +135,10 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
   Input u_applied = Input::Zero();
   u_applied(iu::throttle) = plant.state()(px::cmd + 3);  // the trim the plant starts with
   Input u_pending = u_applied;
+  if (config.keep_sensors) {
+    res.command_times_s.push_back(0.0);
+    res.commands.push_back(u_applied);
+  }
 
   std::vector<SensorSample> samples;
   double rms_acc = 0;
@@ -190,6 +194,7 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
     const double t_k = k * Ts;
     // Estimator update with everything sampled since the last instant.
     est->update(t_k, u_applied, samples);
+    if (config.keep_sensors) res.sensors.insert(res.sensors.end(), samples.begin(), samples.end());
     samples.clear();
     x_est = est->state();
     const double mass = model.mass_properties(fuel_believed).mass_kg;
@@ -230,6 +235,10 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
         break;
       }
       t = plant.time_s();
+      if (t >= t_switch - 1e-12 && config.keep_sensors && (res.commands.empty() || res.commands.back() != u_pending)) {
+        res.command_times_s.push_back(t_switch);
+        res.commands.push_back(u_pending);
+      }
       if (t >= t_switch - 1e-12) u_applied = u_pending;
       const double rec_pos = t / config.record_dt_s;
       if (std::abs(rec_pos - std::round(rec_pos)) < 1e-6) {
@@ -246,6 +255,7 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
     u_applied = u_pending;
   }
 
+  if (config.keep_sensors) res.sensors.insert(res.sensors.end(), samples.begin(), samples.end());
   const PlantTruth end = plant.truth();
   M.t_end_s = end.t_s;
   const Vec3 ref_end = scenario.reference.position(end.t_s);
