@@ -19,7 +19,7 @@ deps:
 	@test -x $(PY) || python3 -m venv .venv
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q scikit-build-core nanobind
-	$(PY) -m pip install -q -e '.[dev]' --no-build-isolation
+	mkdir -p build && flock build/.pip.lock $(PY) -m pip install -q -e '.[dev]' --no-build-isolation
 	@touch $@
 
 # Rebuild the extension whenever a core or binding source changes.

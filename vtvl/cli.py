@@ -120,6 +120,11 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     sim.set_defaults(func=cmd_simulate)
 
+    from vtvl import regress
+    from vtvl.study.cli import register as register_study
+    regress.register(sub)
+    register_study(sub)
+
     demo = sub.add_parser("demo", help="run the main job on the shipped defaults")
     demo.add_argument("--out", default="out/demo", help="output folder (default: out/demo)")
     demo.set_defaults(func=cmd_demo)

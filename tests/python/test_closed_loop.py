@@ -1,0 +1,99 @@
+"""The closed loop of the paper: plant -> EKF -> NMPC (or PID+FF) at 10 Hz.
+
+Checks the scenarios against the thresholds the issue sets (and against the
+paper's Table 4 ranges), hard input bounds, determinism and thread
+independence of Monte Carlo summaries, and the CLI's outputs.
+"""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import vtvl
+from vtvl.simulate import simulate, summarize
+
+CONTROLLER = json.loads(vtvl.files.default_path("controller").read_text())
+LIMITS_DEG = CONTROLLER["nmpc"]["input_constraints"]["gimbal_abs_max_deg"]
+
+
+@pytest.fixture(scope="module")
+def scenario_I():
+    return simulate("I", seeds=[0])
+
+
+def test_scenario_I_is_stable_accurate_and_burns_paper_fuel(scenario_I):
+    m = scenario_I.runs[0]["metrics"]
+    assert m["stable"], m["reason"]
+    assert m["landing_error_xy_m"] < 0.5
+    assert 0.12 <= m["fuel_used_kg"] <= 0.22  # the paper: 0.173 kg
+    assert m["t_end_s"] == pytest.approx(60.0)
+
+
+def test_scenario_I_never_violates_hard_input_bounds(scenario_I):
+    traj = scenario_I.trajectories[0]
+    for axis, lim in zip("xyz", LIMITS_DEG):
+        assert np.abs(traj[f"cmd_gimbal_{axis}_rad"]).max() <= np.deg2rad(lim) * (1 + 1e-9)
+    # the throttle stays inside [0.5, 1] after the first controller instant
+    thr = traj.loc[traj.time_s > 0.02, "cmd_throttle"]
+    assert thr.min() >= 0.5 - 1e-9 and thr.max() <= 1.0 + 1e-9
+
+
+def test_scenario_II_is_stable_on_ten_seeds():
+    run = simulate("II", seeds=range(10), keep_trajectories=False)
+    bad = [(r["seed"], r["metrics"]["reason"]) for r in run.runs if not r["metrics"]["stable"]]
+    assert not bad
+
+
+def test_pid_baseline_completes_scenario_I():
+    m = simulate("pid", seeds=[0]).runs[0]["metrics"]
+    assert m["stable"], m["reason"]
+    assert m["landing_error_xy_m"] < 1.0
+
+
+def test_same_seed_gives_identical_metrics():
+    a = simulate("pid", seeds=[3], keep_trajectories=False).runs[0]["metrics"]
+    b = simulate("pid", seeds=[3], keep_trajectories=False).runs[0]["metrics"]
+    timing = {"solve_time_median_s", "solve_time_p99_s"}
+    assert {k: v for k, v in a.items() if k not in timing} == {k: v for k, v in b.items() if k not in timing}
+
+
+def test_monte_carlo_summary_does_not_depend_on_thread_count():
+    one = simulate("I", seeds=range(4), threads=1, keep_trajectories=False)
+    two = simulate("I", seeds=range(4), threads=2, keep_trajectories=False)
+    s1, s2 = one.summary(), two.summary()
+    for k in ("landing_error_xy_m", "fuel_used_kg", "rms_position_error_m"):
+        assert s1[k] == s2[k]
+
+
+def test_summary_confidence_interval_matches_student_t():
+    import pandas as pd
+    from scipy import stats
+    df = pd.DataFrame({"stable": [True] * 5, "fuel_used_kg": [1.0, 2.0, 3.0, 4.0, 5.0],
+                       "landing_error_xy_m": [0.0] * 5, "rms_position_error_m": [0.0] * 5})
+    s = summarize(df)["fuel_used_kg"]
+    lo, hi = stats.t.interval(0.95, 4, loc=3.0, scale=stats.sem([1, 2, 3, 4, 5]))
+    assert s["ci95"] == pytest.approx([lo, hi])
+
+
+def test_cli_writes_metrics_trajectories_and_figures(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "vtvl.cli", "simulate", "--scenario", "pid", "--seeds", "2",
+                        "--out", str(tmp_path)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    doc = json.loads((tmp_path / "metrics.json").read_text())
+    assert doc["scenario"] == "pid" and len(doc["runs"]) == 2
+    for run in doc["runs"]:
+        assert {"seed", "landing_error_xy_m", "fuel_used_kg", "rms_position_error_m", "stable"} <= set(run)
+    assert set(doc["summary"]["fuel_used_kg"]) == {"mean", "std", "ci95"}
+    import pandas as pd
+    traj = pd.read_parquet(tmp_path / "trajectories.parquet")
+    assert set(traj.seed) == {0, 1}
+    pngs = sorted(p.name for p in tmp_path.glob("*.png"))
+    assert any("dispersion" in p for p in pngs) and len(pngs) == 2
+    assert "landing xy" in r.stdout
+
+
+def test_unknown_scenario_label_is_a_clear_error():
+    with pytest.raises(vtvl.InputError, match="no scenario named 'V'"):
+        simulate("V", seeds=[0])

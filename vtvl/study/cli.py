@@ -1,0 +1,198 @@
+"""`vtvl study ...`: run design studies, read their Pareto sets.
+
+    vtvl study run STUDY.json --db FILE [--dask ADDR] [--workers N] [--task ID]
+    vtvl study pareto --db FILE STUDY_ID [--csv F | --parquet F] [--all]
+    vtvl study export --db FILE STUDY_ID [--controller F] [--vehicle F]
+    vtvl study status --db FILE
+
+Wired into `vtvl` by ``vtvl.study.cli.register(subparsers)``; also runs as
+``python -m vtvl.study ...``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+
+class ProgressBar:
+    """`on_progress` for a terminal: evaluations done / total, iteration, best objective."""
+
+    def __init__(self, stream=sys.stderr, width: int = 28):
+        self.stream, self.width = stream, width
+        self.last = 0.0
+        self.iteration, self.best = 0, None
+
+    def __call__(self, ev: dict) -> None:
+        kind = ev.get("event")
+        if kind == "task_start":
+            self.iteration, self.best = 0, None
+            self.stream.write(f"\n  task {ev['task_id']} {ev['task_key']}\n")
+        elif kind in ("iteration", "evaluation", "batch"):
+            if kind == "iteration":
+                self.iteration, self.best = ev["iteration"], ev.get("best_objective")
+            now = time.monotonic()
+            if kind != "iteration" and now - self.last < 0.2:
+                return
+            self.last = now
+            done, total = ev.get("evaluations_done", 0), max(1, ev.get("evaluations_total", 1))
+            filled = min(self.width, int(self.width * done / total))
+            best = self.best
+            best_s = f"{best:.5g}" if isinstance(best, float) and math.isfinite(best) else "-"
+            self.stream.write(f"\r  [{'#' * filled}{'.' * (self.width - filled)}] {done}/{total} evaluations"
+                              f"  iteration {self.iteration}  best {best_s}    ")
+        elif kind == "task_done":
+            self.stream.write(f"\n  task {ev['task_id']} done: objective {ev['objective']:.6g}, "
+                              f"feasible {ev['feasible']}, {ev['requests']} optimizer requests\n")
+        elif kind == "task_failed":
+            self.stream.write(f"\n  task {ev['task_id']} failed: {ev['error']}\n")
+        self.stream.flush()
+
+
+def _print_pareto(summary: dict, file=sys.stdout) -> None:
+    pts = summary["pareto"]
+    print(f"study {summary['study_id']}: {summary['state']}, tasks {summary['tasks']}, "
+          f"{summary['evaluations']} evaluations stored", file=file)
+    if not pts:
+        print("  no feasible point", file=file)
+        return
+    names = summary["objectives"]
+    print("  non-dominated points:", file=file)
+    for p in pts:
+        objs = "  ".join(f"{k}={p['objectives'][k]:.5g}" for k in names)
+        design = ", ".join(f"{k}={v:.5g}" for k, v in p["design"].items())
+        print(f"    task {p['task_id']:>3}: {objs}   [{design}]", file=file)
+    print(f"  hypervolume ({', '.join(names)}; reference "
+          f"{', '.join(f'{r:.5g}' for r in summary['reference_point'])}): {summary['hypervolume']:.6g}", file=file)
+
+
+def cmd_run(args) -> int:
+    from vtvl.study.executors import make_executor
+    from vtvl.study.runner import create_study, export_design, run_study, run_task, study_summary
+    from vtvl.study.store import Store
+    store = Store(args.db)
+    sid, rs = create_study(store, args.study)
+    print(f"study {sid} ({rs.name}): {len(store.tasks(sid))} tasks, {len(rs.study.monte_carlo_seeds)} seeds, "
+          f"{rs.study.optimizer.algorithm}", file=sys.stderr)
+    progress = None if args.quiet else ProgressBar()
+    t0 = time.perf_counter()
+    with make_executor(args.dask, args.workers) as ex:
+        if args.task is not None:
+            res = run_task(store, args.task, ex, progress)
+            if res is None:
+                print(f"task {args.task}: not claimable (complete or leased elsewhere)", file=sys.stderr)
+            summary = study_summary(store, sid)
+            computed = res["run"]["computed"] if res else 0
+        else:
+            summary = run_study(store, sid, ex, progress)
+            computed = summary["run"]["computed"]
+    wall = time.perf_counter() - t0
+    print(file=sys.stderr)
+    _print_pareto(summary)
+    print(f"  computed {computed} evaluations in {wall:.1f} s ({computed / wall if wall > 0 else 0:.2f} /s)")
+    for key, n in summary["optimizer_requests"].items():
+        print(f"    {key}: {n} optimizer requests")
+    export = getattr(rs, "export", None)
+    if export and summary["state"] == "complete" and summary["pareto"]:
+        base = Path(args.study).resolve().parent
+        out = export_design(store, sid,
+                            controller_file=(base / export.controller_file) if export.controller_file else None,
+                            vehicle_file=(base / export.vehicle_file) if export.vehicle_file else None)
+        for k, p in out["written"].items():
+            print(f"  {k}: {p}")
+    return 0 if summary["tasks"]["failed"] == 0 else 1
+
+
+def cmd_pareto(args) -> int:
+    from vtvl.study.runner import pareto_frame, study_summary
+    from vtvl.study.store import Store
+    store = Store(args.db)
+    try:
+        summary = study_summary(store, args.study_id)
+    except KeyError as e:
+        print(f"vtvl: error: {e.args[0]}", file=sys.stderr)
+        return 2
+    df = pareto_frame(store, args.study_id, all_points=args.all)
+    if args.csv:
+        df.to_csv(args.csv, index=False)
+        print(f"  csv: {args.csv}")
+    elif args.parquet:
+        df.to_parquet(args.parquet, index=False)
+        print(f"  parquet: {args.parquet}")
+    _print_pareto(summary)
+    return 0
+
+
+def cmd_export(args) -> int:
+    from vtvl.study.runner import export_design
+    from vtvl.study.store import Store
+    out = export_design(Store(args.db), args.study_id, args.controller, args.vehicle)
+    print(json.dumps({"task_id": out["point"]["task_id"], "design": out["point"]["design"],
+                      "objectives": out["point"]["objectives"], "written": out["written"]}, indent=2))
+    return 0
+
+
+def cmd_status(args) -> int:
+    from vtvl.study.store import Store
+    for s in Store(args.db).list_studies():
+        print(f"  {s['study_id']:>4}  {s['name']:<32} {s['state']:<9} {s['complete']}/{s['tasks']} tasks")
+    return 0
+
+
+def register(subparsers) -> argparse.ArgumentParser:
+    """Add `study` and its commands to the `vtvl` command line (subparsers of build_parser)."""
+    st = subparsers.add_parser("study", help="design studies: NLopt co-design, Pareto fronts")
+    sub = st.add_subparsers(dest="study_command", required=True)
+
+    run = sub.add_parser("run", help="run (or resume) a study file's tasks")
+    run.add_argument("study", help="study JSON (jobs/studies/*.json)")
+    run.add_argument("--db", required=True, help="SQLite store (created if missing)")
+    run.add_argument("--dask", default=None, metavar="ADDR",
+                     help="Dask scheduler address (tcp://host:8786) or scheduler file; default local processes")
+    run.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
+    run.add_argument("--task", type=int, default=None, help="run only this task id")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.set_defaults(func=cmd_run)
+
+    par = sub.add_parser("pareto", help="a study's non-dominated points and hypervolume")
+    par.add_argument("study_id", type=int)
+    par.add_argument("--db", required=True)
+    out = par.add_mutually_exclusive_group()
+    out.add_argument("--csv", default=None, help="write the points as CSV")
+    out.add_argument("--parquet", default=None, help="write the points as Parquet")
+    par.add_argument("--all", action="store_true", help="every task's point, dominated and infeasible too")
+    par.set_defaults(func=cmd_pareto)
+
+    exp = sub.add_parser("export", help="write the selected design's controller / vehicle file")
+    exp.add_argument("study_id", type=int)
+    exp.add_argument("--db", required=True)
+    exp.add_argument("--controller", default=None, help="controller JSON to write")
+    exp.add_argument("--vehicle", default=None, help="vehicle JSON to write")
+    exp.set_defaults(func=cmd_export)
+
+    stat = sub.add_parser("status", help="the studies of a store")
+    stat.add_argument("--db", required=True)
+    stat.set_defaults(func=cmd_status)
+    return st
+
+
+def main(argv: list[str] | None = None) -> int:
+    from vtvl._core import InputError
+    p = argparse.ArgumentParser(prog="vtvl")
+    register(p.add_subparsers(dest="command", required=True))
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] != ["study"]:
+        argv = ["study"] + argv
+    args = p.parse_args(argv)
+    try:
+        return args.func(args)
+    except InputError as e:
+        print(f"vtvl: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
