@@ -122,8 +122,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     from vtvl import regress
     from vtvl.study.cli import register as register_study
+    from vtvl.validation.cli import register as register_validation
     regress.register(sub)
     register_study(sub)
+    register_validation(sub)
 
     demo = sub.add_parser("demo", help="run the main job on the shipped defaults")
     demo.add_argument("--out", default="out/demo", help="output folder (default: out/demo)")

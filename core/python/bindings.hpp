@@ -9,4 +9,5 @@ void bind_env(nanobind::module_& m);    // WGS-84, gravity, ISA, MIL-F-8785C win
 void bind_nmpc(nanobind::module_& m);   // the SQP NMPC
 void bind_plant(nanobind::module_& m);  // the high-fidelity plant
 void bind_sim(nanobind::module_& m);    // the closed loop and Monte Carlo batches
+void bind_ekf(nanobind::module_& m);    // the EKF over recorded sensor samples
 }  // namespace vtvl_py

@@ -21,7 +21,8 @@ TEST(Loaders, ShippedFilesLoad) {
   EXPECT_FALSE(c.pid_gains.has_value());
   const ScenarioParams s = load_scenario_file(paper_file("scenario.json"));
   EXPECT_EQ(s.reference.waypoints.size(), 5u);
-  EXPECT_EQ(s.cases.size(), 4u);
+  EXPECT_GE(s.cases.size(), 4u);
+  EXPECT_EQ(s.cases.at("pid").controller, "pid");
   EXPECT_EQ(s.cases.at("II").plant, "mismatch");
 }
 

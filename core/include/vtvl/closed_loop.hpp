@@ -20,8 +20,10 @@ class Estimator {
  public:
   virtual ~Estimator() = default;
   virtual void reset(const State& x0) = 0;
-  // All sensor samples since the last update and the command applied meanwhile.
-  virtual void update(double t_s, const Input& u_applied, const std::vector<SensorSample>& samples) = 0;
+  // All sensor samples since the last update, and the commands applied
+  // meanwhile: u_before until t_switch, u_after from then on.
+  virtual void update(double t_s, const Input& u_before, double t_switch_s, const Input& u_after,
+                      const std::vector<SensorSample>& samples) = 0;
   virtual State state() const = 0;  // 21-state in the controller's convention
 };
 

@@ -29,7 +29,7 @@ class TruthEstimator : public Estimator {
  public:
   explicit TruthEstimator(const Plant& p) : plant_(p) {}
   void reset(const State&) override {}
-  void update(double, const Input&, const std::vector<SensorSample>&) override {}
+  void update(double, const Input&, double, const Input&, const std::vector<SensorSample>&) override {}
   State state() const override {
     const PlantTruth t = plant_.truth();
     State x;
@@ -141,6 +141,8 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
   }
 
   std::vector<SensorSample> samples;
+  Input u_before_switch = u_applied;  // the command before the last switch (for the estimator)
+  double t_last_switch = 0;
   double rms_acc = 0;
   double last_rec_t = -1;
   M.min_fuel_kg = vehicle.fuel_initial_kg;
@@ -193,7 +195,7 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
   for (int k = 0; k < n_steps && !aborted; ++k) {
     const double t_k = k * Ts;
     // Estimator update with everything sampled since the last instant.
-    est->update(t_k, u_applied, samples);
+    est->update(t_k, u_before_switch, t_last_switch, u_applied, samples);
     if (config.keep_sensors) res.sensors.insert(res.sensors.end(), samples.begin(), samples.end());
     samples.clear();
     x_est = est->state();
@@ -220,6 +222,8 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
     const double delay = std::min(0.999 * Ts, config.measured_delay ? solve_s : config.compute_delay_s);
     // Advance the plant: the old command until the delay has passed, then the new one.
     const double t_switch = t_k + delay;
+    u_before_switch = u_applied;
+    t_last_switch = t_switch;
     const double t_next = (k + 1) * Ts;
     double t = t_k;
     while (t < t_next - 1e-12) {

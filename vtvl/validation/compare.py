@@ -1,0 +1,714 @@
+"""Where model and log disagree: residuals per channel, the gap metric, "where".
+
+Bench logs are replayed open loop through the model (the log vehicle's
+`ideal` plant plus its `effects`, no sensor noise) and compared channel by
+channel. A flight is unstable open loop, so it is compared by equation error
+at the measured state: the actuator chains (gimbal servo, backlash, flex,
+throttle) are replayed open loop from the logged commands (they do not
+depend on the body), the model's specific force and angular acceleration are
+evaluated at the measured state with the replayed actuators, and
+
+- `accel_*`: accelerometer minus the model's specific force, sample by sample;
+- `gyro_*`: gyro minus the model's angular acceleration integrated over 1 s
+  windows, reset at every window (the window's initial rate is its mean);
+- `att_*`: attitude measurements minus the gyro integrated over 10 s
+  windows from the window's start attitude (shows a gyro bias);
+- `meas_gimbal_*` (when the flight log has encoders): as for a gimbal bench.
+
+Samples with the feet within 5 cm of the ground are left out of the flight
+residuals (the contact forces are not measured). Wind is taken as zero.
+"""
+from __future__ import annotations
+
+import copy
+import json
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from vtvl.validation.effects import ACTUATOR_EFFECTS
+from vtvl.validation.logs import ACCEL, ATT, GYRO, MEAS_GIMBAL, MeasuredLog, noise_levels
+
+BLOCK_S = 0.5          # fit / held-out blocks alternate every BLOCK_S seconds
+GYRO_WINDOW_S = 1.0    # reset of the integrated angular-acceleration residual
+ATT_WINDOW_S = 10.0    # reset of the gyro-integrated attitude residual
+WHERE_WINDOW_S = 1.0   # time resolution of "where"
+GROUND_CLEARANCE_M = 0.05
+FOOT_RADIUS_M, FOOT_STATION_M = 0.20, 0.0   # the plant's landing feet (plant.cpp)
+EARTH_RATE_RAD_S = 7.2921150e-5
+PYTHON_SIDE_FLIGHT = {"thrust_scale", "ground_effect", "aero_drag", "cg_offset", "gyro_bias", "thrust_misalignment"}
+
+
+def effects_key(effects: dict) -> str:
+    return json.dumps(effects, sort_keys=True)
+
+
+def isa_density(alt_m: float) -> float:
+    return 1.225 * (1.0 - 2.25577e-5 * alt_m) ** 4.2559
+
+
+def _rot_y(a):
+    c, s = np.cos(a), np.sin(a)
+    z, o = np.zeros_like(a), np.ones_like(a)
+    return np.stack([np.stack([c, z, s], -1), np.stack([z, o, z], -1), np.stack([-s, z, c], -1)], -2)
+
+
+def _rot_z(a):
+    c, s = np.cos(a), np.sin(a)
+    z, o = np.zeros_like(a), np.ones_like(a)
+    return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2)
+
+
+def _rot_x(a):
+    c, s = np.cos(a), np.sin(a)
+    z, o = np.zeros_like(a), np.ones_like(a)
+    return np.stack([np.stack([o, z, z], -1), np.stack([z, c, -s], -1), np.stack([z, s, c], -1)], -2)
+
+
+def quat_to_rot(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices (body -> NED) of scalar-first quaternions (N, 4)."""
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], -2)
+
+
+def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    w1, x1, y1, z1 = np.moveaxis(a, -1, 0)
+    w2, x2, y2, z2 = np.moveaxis(b, -1, 0)
+    return np.stack([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2], -1)
+
+
+def quat_log(q: np.ndarray) -> np.ndarray:
+    """Rotation vectors of quaternions (N, 4)."""
+    q = q * np.where(q[..., :1] < 0, -1.0, 1.0)
+    v = q[..., 1:]
+    s = np.linalg.norm(v, axis=-1)
+    ang = 2 * np.arctan2(s, q[..., 0])
+    k = np.where(s > 1e-12, ang / np.maximum(s, 1e-300), 2.0)
+    return v * k[..., None]
+
+
+def quat_exp(r: np.ndarray) -> np.ndarray:
+    a = np.linalg.norm(r, axis=-1)
+    k = np.where(a > 1e-12, np.sin(a / 2) / np.maximum(a, 1e-300), 0.5)
+    return np.concatenate([np.cos(a / 2)[..., None], r * k[..., None]], -1)
+
+
+# --------------------------------------------------------------------------------------------
+# The actuator replay through the plant
+# --------------------------------------------------------------------------------------------
+
+def base_scenario(initial_state: dict | None = None) -> dict:
+    from vtvl.files import default_path, read_json_source
+    _, _, doc = read_json_source(default_path("scenario"), "scenario")
+    doc = copy.deepcopy(doc)
+    if initial_state:
+        doc["initial_state"].update({k: v for k, v in initial_state.items()})
+    return doc
+
+
+def throttle_state_of(sigma: float, ke: float) -> float:
+    """xi with sigma = (e^(ke xi) - 1) / (e^ke - 1) (eq. 5)."""
+    sigma = min(max(sigma, 0.0), 1.0)
+    return float(np.log1p(sigma * np.expm1(ke)) / ke)
+
+
+def replay_actuators(vehicle: dict, effects: dict, commands: pd.DataFrame, duration_s: float,
+                     sigma0: float, gimbal0=(0.0, 0.0, 0.0), truth_dt_s: float = 0.005) -> pd.DataFrame:
+    """The plant's actuator chains under the commands, open loop, the body held on the ground.
+
+    The gimbal servo, backlash, flex and the throttle do not depend on the
+    body's motion, so the body flies free (flat Earth, no ground contact: the
+    fastest integration) and only the actuator states are used.
+    `sigma0` is the initial (steady) throttle ratio; the throttle state starts
+    at its eq. 5 value with the ke in force.
+    """
+    import vtvl
+    ke = float(effects.get("throttle_dynamics", {}).get("ke", vehicle["engines"]["throttle"]["ke"]))
+    init = {"gimbal_rad": [float(g) for g in gimbal0], "throttle_state": throttle_state_of(sigma0, ke),
+            "velocity_ned_m_s": [0, 0, 0], "omega_body_rad_s": [0, 0, 0], "position_ned_m": [0, 0, 0]}
+    eff = {k: v for k, v in effects.items() if k in ACTUATOR_EFFECTS or k == "thrust_scale"}
+    doc = copy.deepcopy(vehicle)
+    doc["effects"] = eff
+    if not eff:
+        doc.pop("effects")
+    run = vtvl.run_plant(vehicle=doc, scenario=base_scenario(init), commands=commands, plant="ideal",
+                         seed=0, duration_s=duration_s, truth_dt_s=truth_dt_s, wind=False, sensor_noise=False,
+                         flat_earth=True, ground=False)
+    return run.truth
+
+
+# --------------------------------------------------------------------------------------------
+# Problems: residuals per channel for a set of effects
+# --------------------------------------------------------------------------------------------
+
+@dataclass
+class Channel:
+    name: str
+    t: np.ndarray          # sample times [s]
+    sigma: float           # noise yardstick of one sample (unit of the channel)
+    fit: np.ndarray        # bool: samples the fit uses
+    hold: np.ndarray       # bool: held-out samples (gap and ranking)
+    unit: str = ""
+
+
+class Problem:
+    """A log with the model it is compared with; `residuals(effects)` per channel."""
+    kind: str
+    channels: list[Channel]
+
+    def __init__(self, log: MeasuredLog):
+        self.log = log
+        self.vehicle = log.vehicle
+        self.base_effects = dict(log.vehicle.get("effects", {}))
+        self.noise = noise_levels(log.vehicle)
+        self.cmds = log.commands()
+        self.duration = float(log.data["time_s"].iloc[-1]) + 1e-6
+        self._cache: dict[str, dict] = {}
+        self.evaluations = 0
+
+    def _channel(self, name, t, sigma, unit=""):
+        blk = np.floor(t / BLOCK_S).astype(int)
+        fit = blk % 2 == 0
+        return Channel(name, t, float(sigma), fit, ~fit, unit)
+
+    def residuals(self, effects: dict) -> dict[str, np.ndarray]:
+        key = effects_key(effects)
+        if key not in self._cache:
+            if len(self._cache) > 256:
+                self._cache.clear()
+            self.evaluations += 1
+            self._cache[key] = self._residuals(effects)
+        return self._cache[key]
+
+    def _residuals(self, effects):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def conditions(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Named conditions as (time grid, bool mask) for "where"."""
+        return {}
+
+
+def _interp(t_src, y_src, t):
+    return np.interp(t, t_src, y_src)
+
+
+class BenchProblem(Problem):
+    """gimbal_bench: encoders vs the replayed gimbal; thrust_bench: load cell vs one engine's thrust."""
+
+    def __init__(self, log: MeasuredLog):
+        super().__init__(log)
+        self.kind = log.kind
+        d = log.data
+        names = MEAS_GIMBAL if log.kind == "gimbal_bench" else ["meas_thrust_N"]
+        self.meas = {}
+        self.channels = []
+        for c in names:
+            ok = d[c].notna().to_numpy()
+            t = d["time_s"].to_numpy(float)[ok]
+            self.meas[c] = d[c].to_numpy(float)[ok]
+            self.channels.append(self._channel(c, t, self.noise[c], "rad" if "gimbal" in c else "N"))
+        self.n_engines = int(self.vehicle["engines"]["count"])
+        if log.kind == "thrust_bench":
+            self.cmds[["cmd_gimbal_x_rad", "cmd_gimbal_y_rad", "cmd_gimbal_z_rad"]] = 0.0
+        else:
+            self.cmds["cmd_throttle"] = 0.0
+
+    def predict(self, effects: dict) -> dict[str, np.ndarray]:
+        sigma0 = float(np.clip(self.cmds["cmd_throttle"].iloc[0], 0, 1)) if self.kind == "thrust_bench" else 0.0
+        g0 = [float(self.cmds[c].iloc[0]) for c in ("cmd_gimbal_x_rad", "cmd_gimbal_y_rad", "cmd_gimbal_z_rad")]
+        tr = replay_actuators(self.vehicle, effects, self.cmds, self.duration, sigma0, g0)
+        tt = tr["time_s"].to_numpy()
+        out = {}
+        for ch in self.channels:
+            if self.kind == "gimbal_bench":
+                src = tr[ch.name.replace("meas_", "")].to_numpy()
+            else:
+                src = tr["thrust_N"].to_numpy() / self.n_engines
+            out[ch.name] = _interp(tt, src, ch.t)
+        return out
+
+    def _residuals(self, effects):
+        pred = self.predict(effects)
+        return {c.name: self.meas[c.name] - pred[c.name] for c in self.channels}
+
+    def conditions(self):
+        t = self.cmds["time_s"].to_numpy()
+        tg = np.arange(0, self.duration, 0.005)
+        out = {}
+        if self.kind == "gimbal_bench":
+            mask = np.zeros_like(tg, bool)
+            for c in ("cmd_gimbal_x_rad", "cmd_gimbal_y_rad", "cmd_gimbal_z_rad"):
+                u = np.interp(tg, t, self.cmds[c].to_numpy())
+                du = np.sign(np.round(np.diff(u, prepend=u[0]), 12))
+                last, rev_t = 0.0, []
+                for i in np.flatnonzero(du):
+                    if last and du[i] != last:
+                        rev_t.append(tg[i])
+                    last = du[i]
+                for r in rev_t:
+                    mask |= (tg >= r) & (tg < r + 0.3)
+            out["around command reversals"] = (tg, mask)
+        else:
+            u = np.interp(tg, t, self.cmds["cmd_throttle"].to_numpy())
+            du = np.abs(np.diff(u, prepend=u[0]))
+            mask = np.zeros_like(tg, bool)
+            for i in np.flatnonzero(du > 0.02):
+                mask |= (tg >= tg[i]) & (tg < tg[i] + 0.5)
+            out["after throttle steps"] = (tg, mask)
+        return out
+
+
+class FlightProblem(Problem):
+    """Equation error of a flight log at the measured state (see the module doc)."""
+
+    def __init__(self, log: MeasuredLog):
+        super().__init__(log)
+        import vtvl
+        self.kind = "flight"
+        d = log.data
+        v = vtvl.load_vehicle(self.vehicle)
+        self.v = v
+        self.n_engines = v.engine_count
+        mounts = v.engine_mounts()
+        self.eng_pos = np.array([m[0] for m in mounts])
+        self.eng_install = np.array([_rot_z(np.float64(e[2])) @ _rot_y(np.float64(e[1])) @ _rot_x(np.float64(e[0]))
+                                     for _, e in mounts])
+        self.eng_y = self.eng_install[:, :, 1]
+        self.Jg = float(v.gimbal_frame_inertia())
+        self.Je = float(self.vehicle["engines"].get("inertia_own_yy_kgm2", 0.0))
+        aero = self.vehicle.get("aero", {})
+        self.cda0 = np.asarray(aero.get("cda_body_m2", [0, 0, 0]), float)
+        self.cop = np.asarray(aero.get("center_of_pressure_body_m", [0, 0, 0]), float)
+        site = self.vehicle.get("site", {})
+        self.rho = isa_density(float(site.get("altitude_m", 0.0)))
+        lat = math.radians(float(site.get("latitude_deg", 0.0)))
+        self.earth_rate_ned = EARTH_RATE_RAD_S * np.array([math.cos(lat), 0.0, -math.sin(lat)])
+        # fuel grid for the mass properties
+        fg = np.linspace(0.0, v.fuel_initial_kg, 21)
+        mps = [v.mass_properties(float(f)) for f in fg]
+        self.fuel_grid = fg
+        self.mass_grid = np.array([m["mass_kg"] for m in mps])
+        self.cg_grid = np.array([m["cg_body_m"] for m in mps])
+        self.J_grid = np.array([m["inertia_kgm2"] for m in mps])
+
+        tt = d["time_s"].to_numpy(float)
+        imu = d["gyro_x_rad_s"].notna().to_numpy()
+        self.t = tt[imu]
+        self.gyro = d.loc[imu, GYRO].to_numpy(float)
+        self.has_accel = all(c in d.columns for c in ACCEL) and d.loc[imu, ACCEL[0]].notna().all()
+        self.accel = d.loc[imu, ACCEL].to_numpy(float) if self.has_accel else None
+        # attitude (measured, or the gyro integrated from the initial state)
+        init = log.meta.get("initial_state", {}) or {}
+        q_init = np.asarray(init.get("quaternion_body_to_ned", [math.sqrt(0.5), 0, math.sqrt(0.5), 0]), float)
+        self.has_att = all(c in d.columns for c in ATT) and d[ATT[0]].notna().sum() > 10
+        if self.has_att:
+            ok = d["att_qw"].notna().to_numpy()
+            self.att_t = tt[ok]
+            qa = d.loc[ok, ATT].to_numpy(float)
+            qa /= np.linalg.norm(qa, axis=1, keepdims=True)
+            for i in range(1, len(qa)):  # sign continuity
+                if np.dot(qa[i], qa[i - 1]) < 0:
+                    qa[i] = -qa[i]
+            self.att_q = qa
+            q_imu = np.stack([np.interp(self.t, self.att_t, qa[:, k]) for k in range(4)], 1)
+            self.q = q_imu / np.linalg.norm(q_imu, axis=1, keepdims=True)
+        else:
+            self.q = self._integrate_gyro(q_init)
+        self.R = quat_to_rot(self.q)
+        # velocity and position (smoothed by a 3-point mean) at the IMU instants
+        pv = d["pos_n_m"].notna().to_numpy()
+        tp = tt[pv]
+        def smooth(x):
+            if len(x) < 3:
+                return x
+            y = x.copy()
+            y[1:-1] = (x[:-2] + x[1:-1] + x[2:]) / 3
+            return y
+        self.vel = np.stack([np.interp(self.t, tp, smooth(d.loc[pv, c].to_numpy(float))) for c in
+                             ("vel_n_m_s", "vel_e_m_s", "vel_d_m_s")], 1)
+        self.pos = np.stack([np.interp(self.t, tp, smooth(d.loc[pv, c].to_numpy(float))) for c in
+                             ("pos_n_m", "pos_e_m", "pos_d_m")], 1)
+        # feet height above the ground the vehicle started on
+        cg0 = self.cg_grid[-1]
+        feet = np.array([[FOOT_STATION_M, FOOT_RADIUS_M * math.cos(a), FOOT_RADIUS_M * math.sin(a)]
+                         for a in (math.pi / 4 + k * math.pi / 2 for k in range(4))])
+        R0 = quat_to_rot(q_init[None])[0] if not self.has_att else quat_to_rot(self.att_q[:1])[0]
+        ground = np.max((R0 @ (feet - cg0).T)[2])
+        feet_d = self.pos[:, 2][:, None] + np.einsum("nj,kj->nk", self.R[:, 2, :], feet - cg0)
+        self.height = ground - feet_d.max(axis=1)
+        self.valid = (self.height > GROUND_CLEARANCE_M)
+        # initial throttle: the model's hover trim (or the initial state's throttle_state)
+        ts = init.get("throttle_state", "hover trim")
+        self._init_throttle = ts
+        self.gimbal0 = init.get("gimbal_rad", [0.0, 0.0, 0.0])
+
+        self.channels = []
+        if self.has_accel:
+            for c in ACCEL:
+                self.channels.append(self._channel(c, self.t[self.valid], self.noise[c], "m/s^2"))
+        self.win_gyro = self._windows(GYRO_WINDOW_S)
+        for c in GYRO:
+            self.channels.append(self._channel(c, self.t[self.win_gyro >= 0], self.noise[c], "rad/s"))
+        if self.has_att:
+            self._prepare_attitude()
+            for k, a in enumerate("xyz"):
+                self.channels.append(self._channel(f"att_{a}_rad", self.att_res_t, self.noise[f"att_{a}_rad"], "rad"))
+        self.has_enc = all(c in d.columns for c in MEAS_GIMBAL) and d[MEAS_GIMBAL[0]].notna().sum() > 10
+        self.enc = {}
+        if self.has_enc:
+            for c in MEAS_GIMBAL:
+                ok = d[c].notna().to_numpy()
+                self.enc[c] = (tt[ok], d.loc[ok, c].to_numpy(float))
+                self.channels.append(self._channel(c, tt[ok], self.noise[c], "rad"))
+
+    # -- preparation -----------------------------------------------------------------------
+    def _windows(self, w: float) -> np.ndarray:
+        """Window index per IMU sample (-1 = not used): windows of w seconds inside valid stretches."""
+        idx = np.full(len(self.t), -1)
+        k = 0
+        i = 0
+        n = len(self.t)
+        while i < n:
+            if not self.valid[i]:
+                i += 1
+                continue
+            j = i
+            while j < n and self.valid[j] and self.t[j] - self.t[i] < w - 1e-9:
+                j += 1
+            if j - i >= 10:
+                idx[i:j] = k
+                k += 1
+            i = j
+        return idx
+
+    def _rel_rate(self, gyro, q):
+        R = quat_to_rot(q)
+        return gyro - np.einsum("nji,j->ni", R, self.earth_rate_ned)
+
+    def _integrate_gyro(self, q0):
+        q = np.empty((len(self.t), 4))
+        q[0] = q0
+        for i in range(1, len(self.t)):
+            dt = self.t[i] - self.t[i - 1]
+            R = quat_to_rot(q[i - 1][None])[0]
+            w = 0.5 * (self.gyro[i] + self.gyro[i - 1]) - R.T @ self.earth_rate_ned
+            q[i] = quat_mul(q[i - 1], quat_exp(w * dt))
+            q[i] /= np.linalg.norm(q[i])
+        return q
+
+    def _prepare_attitude(self):
+        """Gyro-propagated attitude per 10 s window; e_w and B(t) of the bias correction."""
+        t = self.t
+        w_rel = self._rel_rate(self.gyro, self.q)
+        win = np.floor((t - t[0]) / ATT_WINDOW_S).astype(int)
+        # propagation Phi (body(t) -> body(t0)) per window, and B = int R_Phi dtau
+        phi = np.empty((len(t), 4))
+        B = np.zeros((len(t), 3, 3))
+        Rp = np.empty((len(t), 3, 3))
+        for i in range(len(t)):
+            if i == 0 or win[i] != win[i - 1]:
+                phi[i] = (1, 0, 0, 0)
+                Rp[i] = np.eye(3)
+                B[i] = 0
+                continue
+            dt = t[i] - t[i - 1]
+            phi[i] = quat_mul(phi[i - 1], quat_exp(0.5 * (w_rel[i] + w_rel[i - 1]) * dt))
+            Rp[i] = quat_to_rot(phi[i][None])[0]
+            B[i] = B[i - 1] + 0.5 * (Rp[i] + Rp[i - 1]) * dt
+        # attitude samples: nearest IMU instant (they coincide for the plant's rates)
+        j = np.clip(np.searchsorted(t, self.att_t), 0, len(t) - 1)
+        jm = np.clip(j - 1, 0, len(t) - 1)
+        j = np.where(np.abs(t[jm] - self.att_t) < np.abs(t[j] - self.att_t), jm, j)
+        ok = np.abs(t[j] - self.att_t) < 0.003
+        j, qa = j[ok], self.att_q[ok]
+        # the window's start attitude: the measured one at the window's first IMU sample
+        start = np.array([np.flatnonzero(win == w)[0] for w in win[j]])
+        q0 = self.q[start]
+        q_prop = quat_mul(q0, phi[j])
+        conj = q_prop * np.array([1, -1, -1, -1])
+        e = quat_log(quat_mul(conj, qa))
+        self.att_e_w = np.einsum("nij,nj->ni", Rp[j], e)
+        self.att_B = B[j]
+        self.att_win = win[j]
+        self.att_res_t = self.att_t[ok]
+
+    # -- the model ---------------------------------------------------------------------------
+    def _sigma0(self, effects):
+        if isinstance(self._init_throttle, (int, float)):
+            ke = float(effects.get("throttle_dynamics", {}).get("ke", self.vehicle["engines"]["throttle"]["ke"]))
+            return (math.exp(ke * self._init_throttle) - 1) / (math.exp(ke) - 1)
+        # The hover trim of the model as logged (the candidates' scale is left out: the first
+        # second is spent on the ground, outside the residuals, and the replay stays cached).
+        trim = self.v.hover_trim(self.v.mass_properties(self.v.fuel_initial_kg)["mass_kg"])["throttle_ratio"]
+        return float(min(1.0, trim / float(self.base_effects.get("thrust_scale", {}).get("scale", 1.0))))
+
+    def _actuators(self, effects):
+        # the flex of the mount compliance is linear: filtered here, not replayed
+        eff = {k: v for k, v in effects.items() if k in ACTUATOR_EFFECTS and k != "mount_compliance"}
+        key = "act:" + effects_key(eff) + f":{self._sigma0(effects):.9f}"
+        if key not in self._cache:
+            tr = replay_actuators(self.vehicle, eff, self.cmds, self.duration, self._sigma0(effects), self.gimbal0)
+            tt = tr["time_s"].to_numpy()
+            cols = ["gimbal_x_rad", "gimbal_y_rad", "gimbal_z_rad", "gimbal_rate_x_rad_s", "gimbal_rate_y_rad_s",
+                    "gimbal_rate_z_rad_s", "thrust_axis_x_rad", "thrust_axis_y_rad", "thrust_axis_z_rad",
+                    "thrust_N", "fuel_kg"]
+            a = {c: _interp(tt, tr[c].to_numpy(), self.t) for c in cols}
+            a["truth_t"] = tt
+            a["truth_gimbal"] = tr[["gimbal_x_rad", "gimbal_y_rad", "gimbal_z_rad"]].to_numpy()
+            self._cache[key] = a
+        return self._cache[key]
+
+    def _flex(self, a, f_hz, zeta):
+        """Thrust-axis angles after the mount's second-order flex (exact for piecewise-linear gimbal)."""
+        from scipy.signal import cont2discrete, lfilter
+        tt = a["truth_t"]
+        dt = float(tt[1] - tt[0])
+        wc = 2 * math.pi * f_hz
+        num, den, _ = cont2discrete(([wc * wc], [1.0, 2 * zeta * wc, wc * wc]), dt, method="foh")
+        num = np.atleast_1d(np.squeeze(num))
+        g = a["truth_gimbal"]
+        out = np.empty((len(self.t), 3))
+        for k in range(3):
+            y = lfilter(num, den, g[:, k] - g[0, k]) + g[0, k]
+            out[:, k] = np.interp(self.t, tt, y)
+        return out
+
+    def model(self, effects: dict) -> dict:
+        """Specific force, angular-acceleration parts and the actuators at the IMU instants."""
+        a = self._actuators(effects)
+        n = len(self.t)
+        if "mass" not in a:
+            fuel = np.clip(a["fuel_kg"], self.fuel_grid[0], self.fuel_grid[-1])
+            a["mass"] = np.interp(fuel, self.fuel_grid, self.mass_grid)
+            a["cg"] = np.stack([np.interp(fuel, self.fuel_grid, self.cg_grid[:, k]) for k in range(3)], 1)
+            a["J"] = np.stack([np.stack([np.interp(fuel, self.fuel_grid, self.J_grid[:, i, j]) for j in range(3)], 1)
+                               for i in range(3)], 1)
+            a["Jinv"] = np.linalg.inv(a["J"])
+        mass, cg, J, Jinv = a["mass"], a["cg"], a["J"], a["Jinv"]
+        scale = float(effects.get("thrust_scale", {}).get("scale", 1.0))
+        thrust = a["thrust_N"] / self.n_engines * scale
+        ge = effects.get("ground_effect")
+        if ge and ge.get("gain", 0) > 0:
+            thrust = thrust * (1 + ge["gain"] * np.exp(-np.maximum(0.0, self.height) / ge["height_scale_m"]))
+        mis = np.asarray(effects.get("thrust_misalignment", {}).get("angle_rad", [0.0, 0.0]), float)
+        R_mis = _rot_z(np.float64(mis[1])) @ _rot_y(np.float64(mis[0]))
+        comp = "mount_compliance" in effects
+        if comp:
+            mc = effects["mount_compliance"]
+            ax = self._flex(a, float(mc["natural_freq_hz"]), float(mc["damping_ratio"]))
+        else:
+            ax = np.stack([a["thrust_axis_x_rad"], a["thrust_axis_y_rad"], a["thrust_axis_z_rad"]], 1)
+        R_g = R_mis[None] @ _rot_z(ax[:, 2]) @ _rot_y(ax[:, 1])
+        local = np.stack([np.cos(ax[:, 0]), np.zeros(n), -np.sin(ax[:, 0])], 1)
+        off = np.asarray(effects.get("cg_offset", {}).get("offset_m", [0.0, 0.0, 0.0]), float)
+        cg = cg + off
+        F = np.zeros((n, 3))
+        M = np.zeros((n, 3))
+        for k in range(self.n_engines):
+            d = np.einsum("nij,nj->ni", R_g, np.einsum("ij,nj->ni", self.eng_install[k], local))
+            f = thrust[:, None] * d
+            F += f
+            M += np.cross(self.eng_pos[k] - cg, f)
+        cda = np.asarray(effects.get("aero_drag", {}).get("cda_body_m2", self.cda0), float)
+        vb = np.einsum("nji,nj->ni", self.R, self.vel)
+        drag = -0.5 * self.rho * cda * vb * np.abs(vb)
+        F += drag
+        M += np.cross(self.cop - cg, drag)
+        # servo reaction torques per unit gimbal acceleration (their integral uses rate increments)
+        g = np.stack([a["gimbal_x_rad"], a["gimbal_y_rad"], a["gimbal_z_rad"]], 1)
+        R_gs = (_rot_z(g[:, 2]) @ _rot_y(g[:, 1])) if comp else R_g
+        dir_x = -self.Je * np.einsum("nij,kj->ni", R_gs, self.eng_y)
+        dir_y = -self.Jg * (_rot_z(g[:, 2]) @ np.array([0.0, 1.0, 0.0]))
+        dir_z = -self.Jg * np.tile([0.0, 0.0, 1.0], (n, 1))
+        bias = np.asarray(effects.get("gyro_bias", {}).get("bias_rad_s", [0.0, 0.0, 0.0]), float)
+        w = self.gyro - bias
+        Jw = np.einsum("nij,nj->ni", J, w)
+        alpha = np.einsum("nij,nj->ni", Jinv, M - np.cross(w, Jw))
+        return {"specific_force": F / mass[:, None], "alpha": alpha, "Jinv": Jinv,
+                "reaction_dirs": (dir_x, dir_y, dir_z),
+                "gimbal_rate": np.stack([a["gimbal_rate_x_rad_s"], a["gimbal_rate_y_rad_s"],
+                                         a["gimbal_rate_z_rad_s"]], 1), "bias": bias, "act": a}
+
+    def _residuals(self, effects):
+        m = self.model(effects)
+        out = {}
+        if self.has_accel:
+            r = self.accel - m["specific_force"]
+            for k, c in enumerate(ACCEL):
+                out[c] = r[self.valid, k]
+        # integrated angular-acceleration residual per window, reset at every window
+        w = self.gyro - m["bias"]
+        dt = np.diff(self.t)
+        alpha = m["alpha"]
+        inc = 0.5 * (alpha[1:] + alpha[:-1]) * dt[:, None]
+        Jinv_mid = 0.5 * (m["Jinv"][1:] + m["Jinv"][:-1])
+        grate = m["gimbal_rate"]
+        for k, dirs in enumerate(m["reaction_dirs"]):
+            dmid = 0.5 * (dirs[1:] + dirs[:-1])
+            inc += np.einsum("nij,nj->ni", Jinv_mid, dmid * np.diff(grate[:, k])[:, None])
+        cum = np.concatenate([np.zeros((1, 3)), np.cumsum(inc, axis=0)])
+        used = self.win_gyro >= 0
+        res = np.zeros((used.sum(), 3))
+        wi = self.win_gyro[used]
+        raw = (w - cum)[used]
+        for k in range(3):
+            means = np.bincount(wi, raw[:, k]) / np.bincount(wi)
+            res[:, k] = raw[:, k] - means[wi]
+        for k, c in enumerate(GYRO):
+            out[c] = res[:, k]
+        if self.has_att:
+            e = self.att_e_w + np.einsum("nij,j->ni", self.att_B, m["bias"])
+            for k, a in enumerate("xyz"):
+                means = np.bincount(self.att_win, e[:, k]) / np.maximum(1, np.bincount(self.att_win))
+                out[f"att_{a}_rad"] = e[:, k] - means[self.att_win]
+        if self.has_enc:
+            act = m["act"]
+            for k, c in enumerate(MEAS_GIMBAL):
+                te, ye = self.enc[c]
+                out[c] = ye - _interp(act["truth_t"], act["truth_gimbal"][:, k], te)
+        return out
+
+    def conditions(self):
+        t = self.t
+        speed = np.linalg.norm(self.vel, axis=1)
+        hi = max(0.5, float(np.quantile(speed, 0.8)))
+        out = {"near the ground": (t, (self.height < 0.5) & self.valid),
+               "at high speed": (t, speed > hi)}
+        tc = self.cmds["time_s"].to_numpy()
+        mask = np.zeros_like(t, bool)
+        for c in ("cmd_gimbal_y_rad", "cmd_gimbal_z_rad"):
+            u = np.interp(t, tc, self.cmds[c].to_numpy())
+            du = np.diff(u, prepend=u[0])
+            s = np.sign(np.where(np.abs(du) > 1e-6, du, 0))
+            nz = np.flatnonzero(s)
+            for i0, i1 in zip(nz[:-1], nz[1:]):
+                if s[i0] != s[i1]:
+                    mask |= (t >= t[i1]) & (t < t[i1] + 0.3)
+        out["around command reversals"] = (t, mask)
+        u = np.interp(t, tc, self.cmds["cmd_throttle"].to_numpy())
+        du = np.abs(np.diff(u, prepend=u[0]))
+        m2 = np.zeros_like(t, bool)
+        for i in np.flatnonzero(du > 0.05):
+            m2 |= (t >= t[i]) & (t < t[i] + 0.5)
+        out["after throttle steps"] = (t, m2)
+        return out
+
+
+def make_problem(log: MeasuredLog) -> Problem:
+    return FlightProblem(log) if log.kind == "flight" else BenchProblem(log)
+
+
+# --------------------------------------------------------------------------------------------
+# The gap and its significance
+# --------------------------------------------------------------------------------------------
+
+GAP_METRIC = ("noise-normalised excess RMS on held-out samples: sqrt(max(0, mean((r/sigma)^2) - 1)), "
+              "sigma = the vehicle file's sensor noise; 0 = agrees within the noise; value = mean over channels")
+
+
+def chi2_per_channel(problem: Problem, res: dict, which: str = "hold") -> dict[str, tuple[float, int]]:
+    out = {}
+    for ch in problem.channels:
+        m = getattr(ch, which)
+        r = res[ch.name][m] / ch.sigma
+        out[ch.name] = (float(np.sum(r * r)), int(m.sum()))
+    return out
+
+
+def gap(problem: Problem, res: dict) -> dict:
+    """The gap metric (report format) on the held-out samples."""
+    per = {}
+    for name, (chi2, n) in chi2_per_channel(problem, res).items():
+        per[name] = float(math.sqrt(max(0.0, chi2 / max(n, 1) - 1.0)))
+    ratios = [chi2 / max(n, 1) for chi2, n in chi2_per_channel(problem, res).values()]
+    value = float(math.sqrt(max(0.0, float(np.mean(ratios)) - 1.0))) if ratios else 0.0
+    return {"metric": GAP_METRIC, "value": value, "per_channel": per}
+
+
+EFFECT_SIZE_FLOOR = 0.10   # chi2/N - 1 below this is "within the noise" (systematic RMS < 0.32 sigma)
+
+
+def significant_channels(problem: Problem, res: dict, alpha: float = 0.01) -> dict[str, float]:
+    """Channels whose held-out chi2/N exceeds 1 beyond chance (Bonferroni over channels) and the floor."""
+    from scipy.stats import chi2 as chi2_dist
+    per = chi2_per_channel(problem, res)
+    m = max(1, len(per))
+    out = {}
+    for name, (c2, n) in per.items():
+        if n < 10:
+            continue
+        crit = chi2_dist.ppf(1 - alpha / m, n) / n - 1.0
+        excess = c2 / n - 1.0
+        if excess > max(crit, EFFECT_SIZE_FLOOR):
+            out[name] = excess
+    return out
+
+
+def where(problem: Problem, res: dict, max_entries: int = 6) -> list[dict]:
+    """Channels, time windows and conditions in which the residual concentrates."""
+    sig = significant_channels(problem, res)
+    entries = []
+    conds = problem.conditions()
+    for ch in problem.channels:
+        if ch.name not in sig:
+            continue
+        r2 = (res[ch.name] / ch.sigma) ** 2 - 1.0
+        total = float(np.sum(np.maximum(r2, 0)))
+        if total <= 0:
+            continue
+        wi = np.floor(ch.t / WHERE_WINDOW_S).astype(int)
+        nw = wi.max() + 1
+        ex = np.bincount(wi, r2, minlength=nw)
+        cnt = np.bincount(wi, minlength=nw)
+        per = np.where(cnt > 0, ex / np.maximum(cnt, 1), 0.0)
+        thr = max(EFFECT_SIZE_FLOOR * 5, float(np.mean(np.maximum(per[cnt > 0], 0))))
+        hot = per > thr
+        # merge consecutive hot windows
+        spans, k = [], 0
+        while k < nw:
+            if hot[k]:
+                j = k
+                while j + 1 < nw and hot[j + 1]:
+                    j += 1
+                spans.append((k, j))
+                k = j + 1
+            else:
+                k += 1
+        if not spans:
+            spans = [(int(np.argmax(per)), int(np.argmax(per)))]
+        # conditions: where the excess per sample is at least twice that elsewhere
+        notes = []
+        for cname, (tg, mask) in conds.items():
+            inside = np.interp(ch.t, tg, mask.astype(float)) > 0.5
+            if inside.sum() < 10 or (~inside).sum() < 10:
+                continue
+            a, b = float(np.mean(r2[inside])), float(np.mean(r2[~inside]))
+            if a > 2 * max(b, 0.05) and a > 1.0:
+                share = float(np.sum(np.maximum(r2[inside], 0)) / total)
+                notes.append((cname, share, float(np.mean(inside))))
+        cond_txt = "; ".join(f"{c}: {100 * s:.0f} % of the excess in {100 * f:.0f} % of the samples"
+                             for c, s, f in notes)
+        rms = math.sqrt(max(0.0, float(np.mean(r2)) + 1.0))
+        spans.sort(key=lambda s: -float(np.sum(ex[s[0]:s[1] + 1])))
+        for s0, s1 in spans[:3]:
+            share = float(np.sum(np.maximum(ex[s0:s1 + 1], 0)) / total)
+            entries.append({
+                "channel": ch.name,
+                "t_start_s": float(s0 * WHERE_WINDOW_S),
+                "t_end_s": float(min((s1 + 1) * WHERE_WINDOW_S, ch.t[-1])),
+                "note": (f"residual RMS {rms:.2f} x noise ({ch.sigma:.3g} {ch.unit}) over the channel; "
+                         f"{100 * share:.0f} % of its excess in this span"
+                         + (f"; concentrates {cond_txt}" if cond_txt else "")),
+                "_weight": total * share,
+            })
+    entries.sort(key=lambda e: -e["_weight"])
+    for e in entries:
+        e.pop("_weight")
+    return entries[:max_entries]

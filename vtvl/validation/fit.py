@@ -1,0 +1,267 @@
+"""Fitting a candidate effect and the stepwise search.
+
+Each candidate's parameters are fitted on the fit samples (alternate 0.5 s
+blocks) by bounded NLopt (LN_BOBYQA from the model's value and from the best
+point of a coarse 3^k grid, in coordinates scaled to the bounds, logarithmic
+for rates and frequencies), or by a grid refined twice where the cost is not
+smooth (backlash width per axis, delay, rate limit). Candidates are ranked
+by the drop of the held-out chi-square (BIC with the known sensor noise:
+BIC = chi2 + k ln N; score = BIC(model) - BIC(model + candidate)). The best
+is kept only if its held-out chi-square drop passes a likelihood-ratio test
+against chi2(k) at alpha = 0.01 / (number of candidates tried) (Bonferroni)
+and explains at least 10 % of the excess chi-square; then the search starts
+again with it in the model, until nothing significant is left.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from vtvl.validation.compare import Problem, chi2_per_channel, gap, significant_channels
+from vtvl.validation.effects import LIBRARY, Candidate, candidates_for
+
+ALPHA = 0.01
+MIN_EXPLAINED_FRACTION = 0.10
+
+
+@dataclass
+class FitResult:
+    name: str
+    effect: dict            # {param: value}
+    cost_fit: float         # chi2 on the fit samples
+    chi2_hold: float        # chi2 on the held-out samples
+    n_hold: int
+    evaluations: int
+    score: float = 0.0      # BIC drop on held-out samples
+    drop: float = 0.0       # held-out chi2 drop
+    significant: bool = False
+    explained_fraction: float = 0.0
+
+
+def total_chi2(problem: Problem, res: dict, which: str, channels=None) -> tuple[float, int]:
+    per = chi2_per_channel(problem, res, which)
+    if channels is not None:
+        per = {k: v for k, v in per.items() if k in channels}
+    return float(sum(c for c, _ in per.values())), int(sum(n for _, n in per.values()))
+
+
+def initial_for(cand: Candidate, vehicle: dict, effects: dict) -> np.ndarray:
+    """First guess: the value already in force in the model where the effect has a base value."""
+    x = cand.initial()
+    g = vehicle.get("gimbal", {})
+    if cand.name in effects:
+        return cand.from_effect(effects[cand.name])
+    if cand.name == "servo_dynamics":
+        s = g.get("servo", {}).get("pitch_y", {})
+        x = np.array([s.get("natural_freq_hz", 10.0), s.get("damping_ratio", 0.7)])
+    elif cand.name == "throttle_dynamics":
+        th = vehicle["engines"]["throttle"]
+        x = np.array([th["kc"], th["ke"]])
+    elif cand.name == "aero_drag":
+        x = np.asarray(vehicle.get("aero", {}).get("cda_body_m2", x), float)
+    elif cand.name == "mount_compliance":
+        mc = g.get("mount_compliance", {})
+        x = np.array([mc.get("natural_freq_hz", 10.0), mc.get("damping_ratio", 0.3)])
+    lo, hi = cand.bounds()
+    return np.clip(x, lo, hi)
+
+
+class _Scaled:
+    """Map z in [0,1]^k to the bounds (log where asked)."""
+
+    def __init__(self, cand: Candidate):
+        self.lo, self.hi = cand.bounds()
+        self.log = cand.log_mask()
+
+    def to_x(self, z):
+        z = np.clip(np.asarray(z, float), 0, 1)
+        lin = self.lo + z * (self.hi - self.lo)
+        out = lin.copy()
+        m = self.log
+        out[m] = np.exp(np.log(self.lo[m]) + z[m] * (np.log(self.hi[m]) - np.log(self.lo[m])))
+        return out
+
+    def to_z(self, x):
+        x = np.clip(np.asarray(x, float), self.lo, self.hi)
+        lin = (x - self.lo) / np.where(self.hi > self.lo, self.hi - self.lo, 1)
+        out = lin.copy()
+        m = self.log
+        out[m] = (np.log(x[m]) - np.log(self.lo[m])) / (np.log(self.hi[m]) - np.log(self.lo[m]))
+        return np.clip(out, 0, 1)
+
+
+def fit_candidate(problem: Problem, cand: Candidate, effects: dict, maxeval: int = 50) -> FitResult:
+    """Fit `cand` on the fit samples with `effects` in the model; evaluate on the held-out samples."""
+    n0 = problem.evaluations
+
+    def with_theta(x):
+        e = dict(effects)
+        e[cand.name] = cand.to_effect(x)
+        return e
+
+    def cost(x, channels=None):
+        return total_chi2(problem, problem.residuals(with_theta(x)), "fit", channels)[0]
+
+    if cand.method == "grid":
+        x = _grid_fit(problem, cand, effects, cost)
+    else:
+        x = _nlopt_fit(problem, cand, effects, cost, maxeval)
+    res = problem.residuals(with_theta(x))
+    c_fit = total_chi2(problem, res, "fit")[0]
+    c_hold, n_hold = total_chi2(problem, res, "hold")
+    return FitResult(cand.name, cand.to_effect(x), c_fit, c_hold, n_hold, problem.evaluations - n0)
+
+
+def _refine_1d(f, lo, hi, n, log=False, rounds=2):
+    """Grid on [lo, hi], then two finer grids around the best point."""
+    best_x, best_f = None, math.inf
+    a, b = lo, hi
+    for r in range(rounds + 1):
+        xs = np.exp(np.linspace(np.log(a), np.log(b), n)) if log else np.linspace(a, b, n)
+        fs = [f(x) for x in xs]
+        i = int(np.argmin(fs))
+        if fs[i] < best_f:
+            best_x, best_f = float(xs[i]), float(fs[i])
+        j0, j1 = max(0, i - 1), min(n - 1, i + 1)
+        a, b = float(xs[j0]), float(xs[j1])
+        n = 9
+    return best_x
+
+
+def _grid_fit(problem, cand, effects, cost):
+    lo, hi = cand.bounds()
+    p = cand.params[0]
+    if cand.separable_axes:
+        enc = [c.name for c in problem.channels if c.name.startswith("meas_gimbal_")]
+        if len(enc) == 3:
+            # Axes are decoupled on the encoders: one run gives all three per-axis costs.
+            def per_axis(w):
+                res = problem.residuals({**effects, cand.name: cand.to_effect([w, w, w])})
+                per = chi2_per_channel(problem, res, "fit")
+                return np.array([per[f"meas_gimbal_{a}_rad"][0] for a in "xyz"])
+            xs = np.linspace(lo[0], hi[0], 17)
+            F = np.array([per_axis(w) for w in xs])
+            best = xs[np.argmin(F, axis=0)]
+            step = xs[1] - xs[0]
+            for r in range(2):
+                offs = np.linspace(-step, step, 7)
+                cand_w = np.clip(best[None, :] + offs[:, None], lo[0], hi[0])
+                F2 = np.array([[per_axis_one(problem, cand, effects, cand_w[k], a) for a in range(3)]
+                               for k in range(len(offs))])
+                best = cand_w[np.argmin(F2, axis=0), np.arange(3)]
+                step = offs[1] - offs[0]
+            return best
+        # coordinate-wise grids on the total cost
+        x = initial_for(cand, problem.vehicle, effects).copy()
+        for _ in range(2):
+            for k in range(len(x)):
+                def f(v, k=k):
+                    y = x.copy()
+                    y[k] = v
+                    return cost(y)
+                x[k] = _refine_1d(f, lo[k], hi[k], 13)
+        return x
+    f = lambda v: cost(np.array([v]))
+    return np.array([_refine_1d(f, lo[0], hi[0], 17, log=p.log_scale)])
+
+
+def per_axis_one(problem, cand, effects, w3, axis):
+    res = problem.residuals({**effects, cand.name: cand.to_effect(w3)})
+    return chi2_per_channel(problem, res, "fit")[f"meas_gimbal_{'xyz'[axis]}_rad"][0]
+
+
+def _nlopt_fit(problem, cand, effects, cost, maxeval):
+    import itertools
+    import nlopt
+    sc = _Scaled(cand)
+    k = cand.n_free
+    fz = lambda z: cost(sc.to_x(z))
+    starts = [sc.to_z(initial_for(cand, problem.vehicle, effects))]
+    grid = [np.array(p) for p in itertools.product(*[(0.2, 0.5, 0.8)] * k)] if k <= 3 else []
+    if grid:
+        fg = [fz(z) for z in grid]
+        starts.append(grid[int(np.argmin(fg))])
+    best_z, best_f = starts[0], fz(starts[0])
+    for z0 in starts:
+        opt = nlopt.opt(nlopt.LN_BOBYQA, k)
+        opt.set_lower_bounds(np.zeros(k))
+        opt.set_upper_bounds(np.ones(k))
+        opt.set_min_objective(lambda z, grad: fz(z))
+        opt.set_xtol_abs(1e-4)
+        opt.set_ftol_rel(1e-9)
+        opt.set_maxeval(maxeval)
+        opt.set_initial_step(0.1)
+        try:
+            z = opt.optimize(np.clip(z0, 0, 1))
+            f = opt.last_optimum_value()
+        except (nlopt.RoundoffLimited, RuntimeError, ValueError):
+            continue
+        if f < best_f:
+            best_z, best_f = z, f
+    return sc.to_x(best_z)
+
+
+@dataclass
+class SearchStep:
+    accepted: FitResult | None
+    ranked: list[FitResult]
+    threshold: float
+    chi2_before: float
+    n_hold: int
+
+
+@dataclass
+class SearchResult:
+    effects: dict                  # base effects + accepted ones (with fitted parameters)
+    accepted: list[FitResult]
+    steps: list[SearchStep] = field(default_factory=list)
+    candidates_tried: list[str] = field(default_factory=list)
+
+
+def search(problem: Problem, max_effects: int = 4, progress=None, candidates=None) -> SearchResult:
+    """Stepwise: fit every candidate the log kind can show, keep the best if significant, repeat."""
+    from scipy.stats import chi2 as chi2_dist
+    effects = dict(problem.base_effects)
+    pool = [c for c in (candidates or candidates_for(problem.kind))]
+    accepted: list[FitResult] = []
+    steps: list[SearchStep] = []
+    while len(accepted) < max_effects:
+        res0 = problem.residuals(effects)
+        if not significant_channels(problem, res0):
+            break
+        c0, n_hold = total_chi2(problem, res0, "hold")
+        excess0 = max(c0 - n_hold, 1e-9)
+        remaining = [c for c in pool if c.name not in {a.name for a in accepted}]
+        if not remaining:
+            break
+        m = len(remaining)
+        ranked = []
+        for cand in remaining:
+            fr = fit_candidate(problem, cand, effects)
+            fr.drop = c0 - fr.chi2_hold
+            fr.score = fr.drop - cand.n_free * math.log(max(n_hold, 2))
+            fr.explained_fraction = fr.drop / excess0
+            thr = float(chi2_dist.ppf(1 - ALPHA / m, cand.n_free))
+            fr.significant = fr.drop > thr and fr.explained_fraction >= MIN_EXPLAINED_FRACTION and fr.score > 0
+            ranked.append(fr)
+            if progress:
+                progress(f"  {cand.name:<20} drop {fr.drop:12.1f}  BIC score {fr.score:12.1f}  {fr.effect}")
+        ranked.sort(key=lambda r: -r.score)
+        best = ranked[0]
+        thr = float(chi2_dist.ppf(1 - ALPHA / m, LIBRARY[best.name].n_free))
+        if not best.significant:
+            steps.append(SearchStep(None, ranked, thr, c0, n_hold))
+            break
+        steps.append(SearchStep(best, ranked, thr, c0, n_hold))
+        accepted.append(best)
+        effects[best.name] = best.effect
+        if len(accepted) > 1:  # refit the earlier ones with the new one in the model
+            for i, a in enumerate(accepted[:-1]):
+                others = {k: v for k, v in effects.items() if k != a.name}
+                fr = fit_candidate(problem, LIBRARY[a.name], others)
+                fr.score, fr.drop, fr.significant, fr.explained_fraction = a.score, a.drop, True, a.explained_fraction
+                accepted[i] = fr
+                effects[a.name] = fr.effect
+    return SearchResult(effects, accepted, steps, [c.name for c in pool])
