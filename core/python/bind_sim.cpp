@@ -71,6 +71,8 @@ void bind_sim(nb::module_& m) {
         cfg.compute_delay_s = compute_delay_s;
         cfg.measured_delay = measured_delay;
         cfg.draw_cg_offset = draw_cg_offset;
+        if (plant_options.contains("disturbance_observer"))
+          cfg.disturbance_observer = nb::cast<bool>(plant_options["disturbance_observer"]);
         if (plant_options.contains("keep_sensors")) cfg.keep_sensors = nb::cast<bool>(plant_options["keep_sensors"]);
         std::vector<ClosedLoopResult> runs;
         {

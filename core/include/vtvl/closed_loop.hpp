@@ -43,6 +43,7 @@ struct ClosedLoopConfig {
   double record_dt_s = 0.01;        // trajectory sample interval [s]
   double abort_position_error_m = 50.0;  // stop a diverged run early [m]
   bool keep_sensors = false;        // keep every sensor sample and command (flight logs)
+  bool disturbance_observer = true; // offset-free NMPC: estimate the force/moment the model lacks
 };
 
 struct ClosedLoopMetrics {

@@ -38,6 +38,10 @@ struct ModelConstants {
 struct Environment {
   Vec3 wind_ned_m_s = Vec3::Zero();   // wind velocity, NED [m/s]
   double air_density_kg_m3 = 1.225;   // [kg/m^3]
+  // Estimated constant disturbances the prediction model carries
+  // (offset-free MPC: CG offset, drag and wind the model lacks); zero by default.
+  Vec3 force_disturbance_ned_N = Vec3::Zero();     // [N]
+  Vec3 moment_disturbance_body_Nm = Vec3::Zero();  // about the CG [N m]
 };
 
 struct HoverTrim {

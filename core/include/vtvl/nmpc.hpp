@@ -202,6 +202,9 @@ class Nmpc {
   NmpcStatus feedback(const State& x0, const Input& u_prev, Input& u_out);
 
   void reset();  // forget the warm start (next step starts cold)
+  // Constant disturbances the prediction model carries from now on (an
+  // observer's estimate: offset-free MPC). Zero after setup.
+  void set_disturbance(const Vec3& force_ned_N, const Vec3& moment_body_Nm);
 
   const NmpcDims& dims() const;
   const NmpcSettings& settings() const;

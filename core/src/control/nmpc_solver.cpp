@@ -337,6 +337,11 @@ NmpcStatus Nmpc::feedback(const State& x0, const Input& u_prev, Input& u_out) {
   return w.run(x0, u_prev, w.mass_kg, u_out);
 }
 
+void Nmpc::set_disturbance(const Vec3& force_ned_N, const Vec3& moment_body_Nm) {
+  impl_->pred.env.force_disturbance_ned_N = force_ned_N;
+  impl_->pred.env.moment_disturbance_body_Nm = moment_body_Nm;
+}
+
 void Nmpc::reset() {
   impl_->plan_valid = false;
   impl_->prepared = false;

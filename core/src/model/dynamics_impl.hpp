@@ -83,6 +83,7 @@ void rhs(const ModelConstants& c, const MassProperties& mp, const Mat3& J_inv, c
   const M3<S> R = quat_to_rotation<S>(q);
   V3<S> F, M;
   wrench<S>(c, mp, x, R, env, F, M);
+  M += env.moment_disturbance_body_Nm.template cast<S>();
 
   dx.template segment<4>(ix::q) = quat_derivative<S>(q, w);                      // eq. 15
   const M3<S> J = mp.inertia_kgm2.template cast<S>();
@@ -90,7 +91,8 @@ void rhs(const ModelConstants& c, const MassProperties& mp, const Mat3& J_inv, c
   dx.template segment<3>(ix::pos) = x.template segment<3>(ix::vel);              // eq. 13
   V3<S> g = V3<S>::Zero();
   g(2) = S(c.gravity_m_s2);
-  dx.template segment<3>(ix::vel) = g + (R * F) / S(mp.mass_kg);                 // eq. 14
+  dx.template segment<3>(ix::vel) =
+      g + (R * F + env.force_disturbance_ned_N.template cast<S>()) / S(mp.mass_kg);  // eq. 14
   for (int i = 0; i < 3; ++i) {                                                  // eq. 10
     const S wn = S(c.servo_omega_n_rad_s(i)), z = S(c.servo_zeta(i));
     dx(ix::gimbal + i) = x(ix::gimbal_rate + i);

@@ -12,6 +12,7 @@
 #include "vtvl/errors.hpp"
 #include "vtvl/nmpc.hpp"
 #include "vtvl/pid_ff.hpp"
+#include "sim/disturbance_observer.hpp"
 #include "vtvl/quaternion.hpp"
 
 namespace vtvl {
@@ -117,6 +118,12 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
     pid = std::make_unique<PidFf>(vehicle, controller.pid_gains ? *controller.pid_gains : default_pid_gains(),
                                   controller.nmpc, scenario.reference, Ts);
   }
+  std::unique_ptr<VehicleModel> obs_model;
+  std::unique_ptr<DisturbanceObserver> observer;
+  if (nmpc && config.disturbance_observer) {
+    obs_model = std::make_unique<VehicleModel>(vehicle, controller.nmpc.prediction_gravity_m_s2, false);
+    observer = std::make_unique<DisturbanceObserver>(*obs_model);
+  }
   std::unique_ptr<Estimator> est =
       config.estimator == "ekf" ? make_ekf_estimator(vehicle, controller, plant) : make_truth_estimator(plant);
 
@@ -198,8 +205,13 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
     est->update(t_k, u_before_switch, t_last_switch, u_applied, samples);
     if (config.keep_sensors) res.sensors.insert(res.sensors.end(), samples.begin(), samples.end());
     samples.clear();
+    const State x_prev_est = x_est;
     x_est = est->state();
     const double mass = model.mass_properties(fuel_believed).mass_kg;
+    if (observer && k > 0) {
+      observer->update(t_k - Ts, x_prev_est, u_before_switch, t_last_switch, u_applied, t_k, x_est, mass);
+      nmpc->set_disturbance(observer->force_ned_N(), observer->moment_body_Nm());
+    }
     // Controller.
     const auto t0 = std::chrono::steady_clock::now();
     Input u_new;

@@ -1,0 +1,38 @@
+// Offset-free MPC: an integrating observer of the constant force and moment
+// the NMPC's prediction model lacks (CG offset, drag, wind, actuator
+// mismatch). Each controller instant it predicts the estimate forward over
+// the last interval with the prediction model (its disturbance included) and
+// moves the disturbance toward what explains the velocity and body-rate
+// innovations. Without it a 2 cm lateral CG offset - inside the paper's
+// disturbance bounds - makes the Table 1 NMPC diverge (see the README).
+#pragma once
+#include "vtvl/model.hpp"
+
+namespace vtvl {
+
+struct DisturbanceObserverSettings {
+  double force_gain = 0.25;          // fraction of the innovation force taken per step [-]
+  double moment_gain = 0.25;         // fraction of the innovation moment taken per step [-]
+  double force_max_N = 10.0;         // clamp on |force| [N]
+  double moment_max_Nm = 2.0;        // clamp on |moment| [N m]
+  double ground_clearance_m = 0.05;  // frozen while p_down > -this (on or near the ground) [m]
+  int rk4_substeps = 8;              // prediction substeps per interval
+};
+
+class DisturbanceObserver {
+ public:
+  DisturbanceObserver(const VehicleModel& prediction_model, const DisturbanceObserverSettings& s = {});
+  // x_prev: the estimate at t_prev; u_before until t_switch, u_after to t; x_now the new estimate.
+  void update(double t_prev, const State& x_prev, const Input& u_before, double t_switch, const Input& u_after,
+              double t, const State& x_now, double mass_kg);
+  const Vec3& force_ned_N() const { return env_.force_disturbance_ned_N; }
+  const Vec3& moment_body_Nm() const { return env_.moment_disturbance_body_Nm; }
+
+ private:
+  void integrate(State& x, const Input& u, double dt, const MassProperties& mp) const;
+  const VehicleModel& model_;
+  DisturbanceObserverSettings s_;
+  Environment env_;
+};
+
+}  // namespace vtvl
