@@ -37,7 +37,7 @@ test-core: build/core/build.ninja
 	cd build/core && ctest --output-on-failure -j $(JOBS)
 
 build/asan/build.ninja: .venv/.deps CMakeLists.txt
-	cmake -S . -B build/asan -G Ninja -DCMAKE_BUILD_TYPE=Debug -DVTVL_SANITIZE=ON -DVTVL_BUILD_BENCH=OFF
+	cmake -S . -B build/asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DVTVL_SANITIZE=ON -DVTVL_BUILD_BENCH=OFF
 
 test-asan: build/asan/build.ninja
 	cmake --build build/asan -j $(JOBS) --target vtvl_tests

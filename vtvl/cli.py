@@ -88,7 +88,7 @@ def cmd_simulate(args) -> int:
 
 def cmd_demo(args) -> int:
     from vtvl.demo import run_demo
-    return run_demo(Path(args.out))
+    return run_demo(Path(args.out), seeds=range(args.seeds))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -129,6 +129,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     demo = sub.add_parser("demo", help="run the main job on the shipped defaults")
     demo.add_argument("--out", default="out/demo", help="output folder (default: out/demo)")
+    demo.add_argument("--seeds", type=int, default=2, help="seeds per scenario (default 2)")
     demo.set_defaults(func=cmd_demo)
     return p
 

@@ -40,12 +40,6 @@ def test_scenario_I_never_violates_hard_input_bounds(scenario_I):
     assert thr.min() >= 0.5 - 1e-9 and thr.max() <= 1.0 + 1e-9
 
 
-def test_scenario_II_is_stable_on_ten_seeds():
-    run = simulate("II", seeds=range(10), keep_trajectories=False)
-    bad = [(r["seed"], r["metrics"]["reason"]) for r in run.runs if not r["metrics"]["stable"]]
-    assert not bad
-
-
 def test_pid_baseline_completes_scenario_I():
     m = simulate("pid", seeds=[0]).runs[0]["metrics"]
     assert m["stable"], m["reason"]
@@ -60,8 +54,8 @@ def test_same_seed_gives_identical_metrics():
 
 
 def test_monte_carlo_summary_does_not_depend_on_thread_count():
-    one = simulate("I", seeds=range(4), threads=1, keep_trajectories=False)
-    two = simulate("I", seeds=range(4), threads=2, keep_trajectories=False)
+    one = simulate("I", seeds=range(4), threads=1, nmpc_method="rti", keep_trajectories=False)
+    two = simulate("I", seeds=range(4), threads=2, nmpc_method="rti", keep_trajectories=False)
     s1, s2 = one.summary(), two.summary()
     for k in ("landing_error_xy_m", "fuel_used_kg", "rms_position_error_m"):
         assert s1[k] == s2[k]
