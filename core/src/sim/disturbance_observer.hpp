@@ -15,7 +15,7 @@ struct DisturbanceObserverSettings {
   double moment_gain = 0.25;         // fraction of the innovation moment taken per step [-]
   double force_max_N = 10.0;         // clamp on |force| [N]
   double moment_max_Nm = 2.0;        // clamp on |moment| [N m]
-  double ground_clearance_m = 0.05;  // frozen while p_down > -this (on or near the ground) [m]
+  double ground_clearance_m = 0.01;  // frozen while p_down > -this (on or near the ground) [m]
   int rk4_substeps = 8;              // prediction substeps per interval
 };
 
