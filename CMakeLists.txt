@@ -41,6 +41,9 @@ if(VTVL_WERROR)
 endif()
 
 if(VTVL_SANITIZE)
+  # GCC's -Wmaybe-uninitialized gives false positives on Eigen fixed-size
+  # moves once ASan instruments the code; the Release build keeps the warning.
+  list(APPEND VTVL_WARNINGS -Wno-maybe-uninitialized)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()

@@ -44,12 +44,8 @@ void truth_row(const PlantTruth& t, double* r) {
 
 PlantConfig config_from(const VehicleParams& v, const std::string& plant, const nb::dict& opt) {
   PlantConfig c = make_plant_config(v, plant);
-  auto get_bool = [&](const char* k, bool& dst) {
-    if (opt.contains(k)) dst = nb::cast<bool>(opt[k]);
-  };
-  auto get_double = [&](const char* k, double& dst) {
-    if (opt.contains(k)) dst = nb::cast<double>(opt[k]);
-  };
+  auto get_bool = [&](const char* k, bool& dst) { read_option(opt, k, dst); };
+  auto get_double = [&](const char* k, double& dst) { read_option(opt, k, dst); };
   get_bool("wind", c.wind);
   get_bool("sensor_noise", c.sensor_noise);
   get_bool("gyro_bias_instability", c.gyro_bias_instability);
@@ -65,6 +61,26 @@ PlantConfig config_from(const VehicleParams& v, const std::string& plant, const 
 }
 
 }  // namespace
+
+nb::dict sensors_to_dict(const std::vector<SensorSample>& samples) {
+  nb::dict sensors;
+  const char* names[] = {"imu", "attitude", "position", "encoder", "load_cell"};
+  const int widths[] = {6, 4, 6, 3, 1};
+  for (int kind = 0; kind < 5; ++kind) {
+    long n = 0;
+    for (const auto& smp : samples) n += static_cast<int>(smp.kind) == kind;
+    RowMatX M(n, 1 + widths[kind]);
+    long r = 0;
+    for (const auto& smp : samples) {
+      if (static_cast<int>(smp.kind) != kind) continue;
+      M(r, 0) = smp.t_s;
+      for (int j = 0; j < widths[kind]; ++j) M(r, 1 + j) = smp.v[j];
+      ++r;
+    }
+    sensors[names[kind]] = M;
+  }
+  return sensors;
+}
 
 void bind_plant(nb::module_& m) {
   m.attr("plant_truth_columns") = [] {
@@ -117,20 +133,7 @@ void bind_plant(nb::module_& m) {
           contact = p.contact();
           stats = p.integrator_stats();
         }
-        nb::dict sensors;
-        const char* names[] = {"imu", "attitude", "position", "encoder", "load_cell"};
-        const int widths[] = {6, 4, 6, 3, 1};
-        for (int kind = 0; kind < 5; ++kind) {
-          std::vector<const SensorSample*> sel;
-          for (const auto& smp : samples)
-            if (static_cast<int>(smp.kind) == kind) sel.push_back(&smp);
-          RowMatX M(static_cast<long>(sel.size()), 1 + widths[kind]);
-          for (size_t i = 0; i < sel.size(); ++i) {
-            M(static_cast<long>(i), 0) = sel[i]->t_s;
-            for (int j = 0; j < widths[kind]; ++j) M(static_cast<long>(i), 1 + j) = sel[i]->v[j];
-          }
-          sensors[names[kind]] = M;
-        }
+        nb::dict sensors = sensors_to_dict(samples);
         const long rows = static_cast<long>(truth.size() / kTruthCols);
         nb::dict d;
         d["truth"] = RowMatX(Eigen::Map<const RowMatX>(truth.data(), rows, kTruthCols));

@@ -66,14 +66,13 @@ void bind_sim(nb::module_& m) {
         cfg.estimator = estimator;
         cfg.nmpc_method = nmpc_method;
         cfg.plant = make_plant_config(v, plant);
-        if (plant_options.contains("wind")) cfg.plant.wind = nb::cast<bool>(plant_options["wind"]);
-        if (plant_options.contains("sensor_noise")) cfg.plant.sensor_noise = nb::cast<bool>(plant_options["sensor_noise"]);
+        read_option(plant_options, "wind", cfg.plant.wind);
+        read_option(plant_options, "sensor_noise", cfg.plant.sensor_noise);
         cfg.compute_delay_s = compute_delay_s;
         cfg.measured_delay = measured_delay;
         cfg.draw_cg_offset = draw_cg_offset;
-        if (plant_options.contains("disturbance_observer"))
-          cfg.disturbance_observer = nb::cast<bool>(plant_options["disturbance_observer"]);
-        if (plant_options.contains("keep_sensors")) cfg.keep_sensors = nb::cast<bool>(plant_options["keep_sensors"]);
+        read_option(plant_options, "disturbance_observer", cfg.disturbance_observer);
+        read_option(plant_options, "keep_sensors", cfg.keep_sensors);
         std::vector<ClosedLoopResult> runs;
         {
           nb::gil_scoped_release release;
@@ -92,23 +91,7 @@ void bind_sim(nb::module_& m) {
           d["sqp_iterations"] = runs[i].sqp_iterations;
           d["solve_time_s"] = runs[i].solve_time_s;
           if (cfg.keep_sensors) {
-            nb::dict sensors;
-            const char* names[] = {"imu", "attitude", "position", "encoder", "load_cell"};
-            const int widths[] = {6, 4, 6, 3, 1};
-            for (int kind = 0; kind < 5; ++kind) {
-              long n = 0;
-              for (const auto& smp : runs[i].sensors) n += static_cast<int>(smp.kind) == kind;
-              RowMatX M(n, 1 + widths[kind]);
-              long r = 0;
-              for (const auto& smp : runs[i].sensors) {
-                if (static_cast<int>(smp.kind) != kind) continue;
-                M(r, 0) = smp.t_s;
-                for (int j = 0; j < widths[kind]; ++j) M(r, 1 + j) = smp.v[j];
-                ++r;
-              }
-              sensors[names[kind]] = M;
-            }
-            d["sensors"] = sensors;
+            d["sensors"] = sensors_to_dict(runs[i].sensors);
             RowMatX C(static_cast<long>(runs[i].commands.size()), 5);
             for (size_t k = 0; k < runs[i].commands.size(); ++k) {
               C(static_cast<long>(k), 0) = runs[i].command_times_s[k];

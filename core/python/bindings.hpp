@@ -2,7 +2,23 @@
 #pragma once
 #include <nanobind/nanobind.h>
 
+#include <vector>
+
+#include "vtvl/plant.hpp"
+
 namespace vtvl_py {
+
+// Sensor samples as {kind: (n, 1 + width) array of time and values}, the
+// layout vtvl.plant.sensor_frame reads (imu 6, attitude 4, position 6,
+// encoder 3, load_cell 1).
+nanobind::dict sensors_to_dict(const std::vector<vtvl::SensorSample>& samples);
+
+// An option of a Python dict, when present.
+template <class T>
+void read_option(const nanobind::dict& opt, const char* key, T& dst) {
+  if (opt.contains(key)) dst = nanobind::cast<T>(opt[key]);
+}
+
 void bind_model(nanobind::module_& m);  // vehicle files, mass properties, f, Jacobians, open-loop sim
 void bind_qp(nanobind::module_& m);     // the sparse interior-point QP solver
 void bind_env(nanobind::module_& m);    // WGS-84, gravity, ISA, MIL-F-8785C wind

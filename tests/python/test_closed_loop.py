@@ -91,3 +91,10 @@ def test_cli_writes_metrics_trajectories_and_figures(tmp_path):
 def test_unknown_scenario_label_is_a_clear_error():
     with pytest.raises(vtvl.InputError, match="no scenario named 'V'"):
         simulate("V", seeds=[0])
+
+
+def test_nmpc_flight_is_bit_deterministic():
+    a = simulate("I", seeds=[5], nmpc_method="rti", keep_trajectories=False).runs[0]["metrics"]
+    b = simulate("I", seeds=[5], nmpc_method="rti", keep_trajectories=False).runs[0]["metrics"]
+    timing = {"solve_time_median_s", "solve_time_p99_s"}
+    assert {k: v for k, v in a.items() if k not in timing} == {k: v for k, v in b.items() if k not in timing}

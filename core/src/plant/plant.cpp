@@ -8,18 +8,11 @@
 #include "vtvl/atmosphere.hpp"
 #include "vtvl/errors.hpp"
 #include "vtvl/quaternion.hpp"
+#include "vtvl/seeds.hpp"
 
 namespace vtvl {
 
 namespace {
-
-// splitmix64: independent seeds for each random stream from one seed.
-std::uint64_t split_seed(std::uint64_t seed, std::uint64_t stream) {
-  std::uint64_t z = seed + 0x9E3779B97F4A7C15ull * (stream + 1);
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  return z ^ (z >> 31);
-}
 
 constexpr double kBiasCorrelationTime_s = 100.0;  // Gauss-Markov bias wander (assumed)
 constexpr double kFootRadius_m = 0.20;            // landing feet radius about body x (assumed)

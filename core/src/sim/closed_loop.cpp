@@ -14,17 +14,11 @@
 #include "vtvl/pid_ff.hpp"
 #include "sim/disturbance_observer.hpp"
 #include "vtvl/quaternion.hpp"
+#include "vtvl/seeds.hpp"
 
 namespace vtvl {
 
 namespace {
-
-std::uint64_t mix_seed(std::uint64_t seed, std::uint64_t stream) {
-  std::uint64_t z = seed + 0x9E3779B97F4A7C15ull * (stream + 101);
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  return z ^ (z >> 31);
-}
 
 class TruthEstimator : public Estimator {
  public:
@@ -74,7 +68,7 @@ const std::vector<std::string>& trajectory_columns() {
 std::unique_ptr<Estimator> make_truth_estimator(const Plant& plant) { return std::make_unique<TruthEstimator>(plant); }
 
 Vec3 draw_cg_offset(const Vec3& bounds_m, std::uint64_t seed) {
-  std::mt19937_64 rng(mix_seed(seed, 7));
+  std::mt19937_64 rng(split_seed(seed, 107));  // stream 107: the CG draw (the plant uses 0-7)
   Vec3 o;
   for (int i = 0; i < 3; ++i) {
     const double u = static_cast<double>(rng() >> 11) * (1.0 / 9007199254740992.0);  // [0, 1), portable
@@ -112,6 +106,9 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
     s.sample_time_s = Ts;
     if (config.nmpc_method == "rti") s.method = NmpcMethod::rti;
     if (config.nmpc_method == "sqp") s.method = NmpcMethod::sqp;
+    // A wall-time cap makes results depend on the machine's load: only the
+    // measured-delay mode (non-deterministic by design) keeps it.
+    if (!config.measured_delay) s.max_solve_time_s = 0;
     nmpc = std::make_unique<Nmpc>();
     nmpc->setup(vehicle, s, &scenario.reference);
   } else {
