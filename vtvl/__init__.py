@@ -11,11 +11,12 @@ from vtvl.qp import qp_solve
 from vtvl.env import gravity_ecef, wind_series
 from vtvl.plant import run_plant
 from vtvl.simulate import simulate
+from vtvl.nmpc import Nmpc, nmpc_solve
 
 __version__ = _core.__version__
 
 __all__ = [
     "InputError", "__version__", "load_vehicle", "load_vehicle_dict", "load_controller", "load_scenario",
     "mass_properties", "hover_trim", "simulate_open_loop", "state_names", "qp_solve", "gravity_ecef",
-    "wind_series", "run_plant", "simulate",
+    "wind_series", "run_plant", "simulate", "Nmpc", "nmpc_solve",
 ]
