@@ -5,6 +5,7 @@
 
 #include "vtvl/model.hpp"
 #include "vtvl/open_loop.hpp"
+#include "vtvl/closed_loop.hpp"
 #include "vtvl/plant.hpp"
 
 using namespace vtvl;
@@ -103,4 +104,39 @@ static void BM_MismatchPlant60s(benchmark::State& st) {
   }
 }
 BENCHMARK(BM_MismatchPlant60s)->Unit(benchmark::kMillisecond);
+
+// The representative figure: the plant replaying the commands of a real
+// 60 s closed-loop flight (PID+FF baseline, recorded once), so the vehicle
+// flies the paper's hop instead of tipping over on the ground.
+static void BM_MismatchPlant60sFlightReplay(benchmark::State& st) {
+  static const ClosedLoopResult flight = [] {
+    const ControllerParams c = load_controller_file(std::string(VTVL_SOURCE_DIR) + "/jobs/paper/controller.json");
+    ClosedLoopConfig cfg;
+    cfg.controller = "pid";
+    cfg.estimator = "truth";
+    cfg.plant = make_plant_config(vehicle(), "mismatch");
+    cfg.keep_sensors = true;
+    return run_closed_loop(vehicle(), c, scenario(), cfg, 1);
+  }();
+  PlantConfig c = make_plant_config(vehicle(), "mismatch");
+  c.cg_offset_m = flight.metrics.cg_offset_m;
+  for (auto _ : st) {
+    Plant p(vehicle(), scenario(), c, 1);
+    std::vector<SensorSample> out;
+    out.reserve(20000);
+    size_t k = 0;
+    for (int step = 1; step <= 600; ++step) {
+      const double t_end = step * 0.1;
+      while (p.time_s() < t_end - 1e-12) {
+        while (k + 1 < flight.commands.size() && flight.command_times_s[k + 1] <= p.time_s() + 1e-12) ++k;
+        double t_to = t_end;
+        if (k + 1 < flight.commands.size()) t_to = std::min(t_to, flight.command_times_s[k + 1]);
+        p.step(t_to, flight.commands[k], out);
+      }
+    }
+    benchmark::DoNotOptimize(out.data());
+    st.counters["steps"] = static_cast<double>(p.integrator_stats().steps_accepted);
+  }
+}
+BENCHMARK(BM_MismatchPlant60sFlightReplay)->Unit(benchmark::kMillisecond);
 
