@@ -38,10 +38,14 @@ def core_benchmarks(filter_: str = ".") -> list[dict]:
     """Google Benchmark items with median and p99 over repetitions."""
     if not BENCH_BIN.exists():
         raise FileNotFoundError(f"{BENCH_BIN} not built (make bench builds it)")
-    out = subprocess.run([str(BENCH_BIN), f"--benchmark_filter={filter_}", "--benchmark_repetitions=15",
-                          "--benchmark_min_time=0.05", "--benchmark_format=json"],
-                         capture_output=True, text=True, check=True).stdout
-    data = json.loads(out)
+    import tempfile
+    with tempfile.TemporaryDirectory() as tmp:
+        # The JSON goes to a file: some benchmarks print their own tables to stdout.
+        path = Path(tmp) / "core.json"
+        subprocess.run([str(BENCH_BIN), f"--benchmark_filter={filter_}", "--benchmark_repetitions=15",
+                        "--benchmark_min_time=0.05", f"--benchmark_out={path}", "--benchmark_out_format=json"],
+                       capture_output=True, text=True, check=True)
+        data = json.loads(path.read_text())
     per: dict[str, list[float]] = {}
     unit: dict[str, str] = {}
     items: dict[str, float] = {}
