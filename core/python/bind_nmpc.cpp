@@ -19,7 +19,6 @@ using namespace nb::literals;
 namespace vtvl_py {
 
 using namespace vtvl;
-using RowMatX = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
 namespace {
 

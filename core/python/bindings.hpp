@@ -2,11 +2,15 @@
 #pragma once
 #include <nanobind/nanobind.h>
 
+#include <Eigen/Dense>
 #include <vector>
 
 #include "vtvl/plant.hpp"
 
 namespace vtvl_py {
+
+// Row-major dynamic matrix: numpy's C order, one row per sample.
+using RowMatX = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
 // Sensor samples as {kind: (n, 1 + width) array of time and values}, the
 // layout vtvl.plant.sensor_frame reads (imu 6, attitude 4, position 6,

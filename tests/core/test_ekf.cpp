@@ -15,16 +15,11 @@
 #include "vtvl/quaternion.hpp"
 
 using namespace vtvl;
+using vtvl_test::calm_scenario;
 using vtvl_test::paper_file;
 using vtvl_test::paper_vehicle;
 
 namespace {
-
-ScenarioParams calm_scenario() {
-  ScenarioParams s = load_scenario_file(paper_file("scenario.json"));
-  s.wind.enabled = false;
-  return s;
-}
 
 double hover_ratio(const Plant& p) {
   const double g = gravity_ecef(p.frame().origin_ecef_m).norm();

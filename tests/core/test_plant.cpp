@@ -9,16 +9,11 @@
 
 using namespace vtvl;
 using vtvl_test::edited_vehicle;
+using vtvl_test::calm_scenario;
 using vtvl_test::paper_file;
 using vtvl_test::paper_vehicle;
 
 namespace {
-
-ScenarioParams calm_scenario() {
-  ScenarioParams s = load_scenario_file(paper_file("scenario.json"));
-  s.wind.enabled = false;
-  return s;
-}
 
 Input trim_input(const Plant& p) {
   Input u = Input::Zero();

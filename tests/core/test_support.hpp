@@ -6,6 +6,7 @@
 #include <sstream>
 #include <string>
 
+#include "vtvl/scenario.hpp"
 #include "vtvl/vehicle.hpp"
 
 namespace vtvl_test {
@@ -27,5 +28,12 @@ inline vtvl::VehicleParams edited_vehicle(const std::function<void(nlohmann::jso
 }
 
 inline vtvl::VehicleParams paper_vehicle() { return vtvl::load_vehicle_file(paper_file("vehicle.json")); }
+
+// The paper's scenario in calm air (no shear, turbulence or gust).
+inline vtvl::ScenarioParams calm_scenario() {
+  vtvl::ScenarioParams s = vtvl::load_scenario_file(paper_file("scenario.json"));
+  s.wind.enabled = false;
+  return s;
+}
 
 }  // namespace vtvl_test
