@@ -90,6 +90,25 @@ def resolve_case(scenario_doc: dict, scenario_label_path: str, label: str, contr
     return case["plant"], case.get("controller", "nmpc"), ctrl, case
 
 
+def apply_case_to_controller(controller_text: str, case: dict) -> str:
+    """The controller as a scenario case flies it.
+
+    A case's ``ekf_process_model_includes`` replaces the controller file's
+    (the ideal-model scenarios model no backlash or compliance); without
+    ``gimbal_backlash`` there the backlash inverse is switched off too, since
+    it inverts the play the EKF models.
+    """
+    if "ekf_process_model_includes" not in case:
+        return controller_text
+    doc = json.loads(controller_text)
+    includes = list(case["ekf_process_model_includes"])
+    doc.setdefault("ekf", {})["process_model_includes"] = includes
+    comp = doc.get("actuator_compensation")
+    if comp is not None and "gimbal_backlash" not in includes:
+        comp["gimbal_backlash_inverse"] = False
+    return json.dumps(doc)
+
+
 def simulate(scenario: str = "I", seeds=(0,), vehicle: PathOrDict | None = None,
              controller: PathOrDict | None = None, scenario_file: PathOrDict | None = None,
              estimator: str = "ekf", nmpc_method: str = "", compute_delay_s: float = 0.01,
@@ -102,6 +121,7 @@ def simulate(scenario: str = "I", seeds=(0,), vehicle: PathOrDict | None = None,
     plant, kind, ctrl_src, case = resolve_case(sdoc, slabel, scenario, controller)
     ctext, clabel, _ = read_json_source(ctrl_src, "controller")
     _core.validate_controller(ctext, clabel)
+    ctext = apply_case_to_controller(ctext, case)
     seeds = [int(s) for s in seeds]
     runs: list[dict] = []
     chunk = max(1, threads or (_os_cpus()))

@@ -3,8 +3,10 @@
 
 #include "test_support.hpp"
 #include "vtvl/controller.hpp"
+#include "vtvl/pid_ff.hpp"
 #include "vtvl/errors.hpp"
 #include "vtvl/scenario.hpp"
+#include "io/json_reader.hpp"
 
 using namespace vtvl;
 using vtvl_test::edited_vehicle;
@@ -18,7 +20,11 @@ TEST(Loaders, ShippedFilesLoad) {
   EXPECT_EQ(c.nmpc.prediction_horizon, 8);
   EXPECT_EQ(c.nmpc.control_horizon_blocks, (std::vector<int>{4, 2}));
   EXPECT_NEAR(c.nmpc.gimbal_rate_abs_max_rad_s(0), deg2rad(30), 1e-15);
-  EXPECT_FALSE(c.pid_gains.has_value());
+  ASSERT_TRUE(c.pid_gains.has_value());  // the tuned baseline gains are stored in the file
+  EXPECT_EQ(c.pid_gains->attitude_kp, default_pid_gains().attitude_kp);
+  EXPECT_EQ(c.pid_gains->position_kd, default_pid_gains().position_kd);
+  EXPECT_TRUE(c.compensation.gimbal_backlash_inverse);
+  EXPECT_NEAR(c.compensation.dead_zone_rad, deg2rad(0.05), 1e-15);
   const ScenarioParams s = load_scenario_file(paper_file("scenario.json"));
   EXPECT_EQ(s.reference.waypoints.size(), 5u);
   EXPECT_GE(s.cases.size(), 4u);
@@ -81,4 +87,18 @@ TEST(Loaders, EffectsOverrideObjectParses) {
   EXPECT_NEAR((*v.effects.gimbal_backlash_half_width_rad)(1), 0.035, 1e-15);
   EXPECT_NEAR(*v.effects.thrust_scale, 0.93, 1e-15);
   EXPECT_FALSE(v.effects.throttle_delay_s.has_value());
+}
+
+TEST(Loaders, BacklashInverseNeedsTheEkfsBacklash) {
+  std::string text = io::read_text_file(paper_file("controller.json"));
+  const std::string key = "\"gimbal_backlash\",";
+  const size_t at = text.find(key);
+  ASSERT_NE(at, std::string::npos);
+  text.erase(at, key.size());  // the EKF no longer models the play the inverse needs
+  try {
+    parse_controller_json(text, "c.json");
+    FAIL() << "accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("actuator_compensation.gimbal_backlash_inverse"), std::string::npos) << e.what();
+  }
 }

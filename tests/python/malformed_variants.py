@@ -203,13 +203,13 @@ EFFECT_PARAMETERS = {
     "thrust_misalignment": {"angle_rad": 2},
 }
 
-PID_GAINS_EXAMPLE = {
-    "attitude_kp": [4.0, 6.0, 6.0],
-    "attitude_ki": [0.2, 0.3, 0.3],
-    "attitude_kd": [1.5, 2.5, 2.5],
-    "position_kp": [1.0, 1.0, 1.5],
-    "position_ki": [0.05, 0.05, 0.1],
-    "position_kd": [1.2, 1.2, 1.8],
+PID_GAINS_EXAMPLE = {  # the tuned gains the shipped controller file holds
+    "attitude_kp": [16.0, 25.0, 25.0],
+    "attitude_ki": [1.0, 2.0, 2.0],
+    "attitude_kd": [8.0, 9.0, 9.0],
+    "position_kp": [1.2, 1.2, 2.0],
+    "position_ki": [0.2, 0.2, 0.4],
+    "position_kd": [1.8, 1.8, 2.4],
 }
 
 V = "vehicle"
@@ -260,9 +260,12 @@ VALID_VARIANTS = [
             set_(("fuel", "tanks"), [
                 {"name": "upper", "position_body_m": [0.5, 0.0, 0.0], "fraction": 0.6},
                 {"name": "lower", "position_body_m": [0.3, 0.0, 0.0], "fraction": 0.4}])),
-    variant(C, "with-pid-gains", set_(GAINS, PID_GAINS_EXAMPLE)),
+    variant(C, "pid-gains-not-tuned", set_(GAINS, None)),
     variant(C, "rti-solver", set_(("nmpc", "solver", "method"), "rti")),
-    variant(C, "ekf-without-effects", set_(("ekf", "process_model_includes"), [])),
+    variant(C, "ekf-without-effects", set_(("ekf", "process_model_includes"), []),
+            set_(("actuator_compensation", "gimbal_backlash_inverse"), False)),
+    variant(C, "no-actuator-compensation", delete(("actuator_compensation",))),
+    variant(S, "case-ekf-without-effects", set_(("scenarios", "II", "ekf_process_model_includes"), [])),
     variant(S, "numeric-throttle-state", set_(("initial_state", "throttle_state"), 0.8)),
     variant(S, "wind-sections-disabled",
             set_(("wind", "shear", "enabled"), False),
@@ -366,12 +369,19 @@ MALFORMED_VARIANTS = [
     variant(C, "control-block-fractional", set_(("nmpc", "control_horizon_blocks", 0), 2.5)),
     variant(C, "no-control-blocks", set_(("nmpc", "control_horizon_blocks"), [])),
     variant(C, "ekf-unknown-effect", set_(("ekf", "process_model_includes", 1), "backlash")),
-    variant(C, "gain-negative", _with_gains(attitude_kp=[-1.0, 6.0, 6.0]), path=GAINS + ("attitude_kp", 0)),
+    variant(C, "gain-negative", _with_gains(attitude_kp=[-1.0, 25.0, 25.0]), path=GAINS + ("attitude_kp", 0)),
     variant(C, "gain-missing", _with_gains(position_kd=None), path=GAINS + ("position_kd",)),
     variant(C, "gain-short-vector", _with_gains(attitude_kd=[1.5, 2.5]), path=GAINS + ("attitude_kd",)),
     variant(C, "gain-unknown-key", _with_gains(yaw_ff=[1.0, 1.0, 1.0]), path=GAINS + ("yaw_ff",)),
-    variant(C, "gain-nan", _with_gains(position_kp=[1.0, NAN, 1.5]), path=GAINS + ("position_kp", 1)),
+    variant(C, "gain-nan", _with_gains(position_kp=[1.2, NAN, 2.0]), path=GAINS + ("position_kp", 1)),
     variant(C, "gains-wrong-type", set_(GAINS, "tuned")),
+    variant(C, "compensation-dead-zone-negative", set_(("actuator_compensation", "dead_zone_deg"), -0.1)),
+    variant(C, "compensation-dead-zone-huge", set_(("actuator_compensation", "dead_zone_deg"), 5.0)),
+    variant(C, "compensation-flag-as-string", set_(("actuator_compensation", "gimbal_backlash_inverse"), "yes")),
+    variant(C, "compensation-unknown-key", set_(("actuator_compensation", "friction_inverse"), True)),
+    variant(C, "compensation-missing-dead-zone", delete(("actuator_compensation", "dead_zone_deg"))),
+    variant(S, "case-ekf-unknown-effect", set_(("scenarios", "I", "ekf_process_model_includes"), ["backlash"]),
+            path=("scenarios", "I", "ekf_process_model_includes", 0)),
 
     # ---- scenario ----------------------------------------------------------
     variant(S, "unknown-top-key", set_(("unexpected_top_key",), {})),

@@ -14,6 +14,7 @@ import pytest
 import vtvl
 from vtvl.simulate import simulate, summarize
 
+PAPER = vtvl.files.default_path("controller").parent
 CONTROLLER = json.loads(vtvl.files.default_path("controller").read_text())
 LIMITS_DEG = CONTROLLER["nmpc"]["input_constraints"]["gimbal_abs_max_deg"]
 
@@ -98,3 +99,48 @@ def test_nmpc_flight_is_bit_deterministic():
     b = simulate("I", seeds=[5], nmpc_method="rti", keep_trajectories=False).runs[0]["metrics"]
     timing = {"solve_time_median_s", "solve_time_p99_s"}
     assert {k: v for k, v in a.items() if k not in timing} == {k: v for k, v in b.items() if k not in timing}
+
+
+# ---- scenario II: backlash and compliance in the plant, backlash in the EKF and its inverse ----
+
+@pytest.fixture(scope="module")
+def scenario_II_ten():
+    return simulate("II", seeds=range(10), keep_trajectories=False)
+
+
+def test_scenario_II_is_stable_on_ten_of_ten_seeds(scenario_II_ten):
+    runs = [r["metrics"] for r in scenario_II_ten.runs]
+    assert [r["stable"] for r in runs] == [True] * 10, [r["reason"] for r in runs]
+    for m in runs:
+        assert m["landing_error_xy_m"] < 1.0
+        assert 0.12 <= m["fuel_used_kg"] <= 0.22  # the paper: 0.175 kg
+        assert m["max_tilt_deg"] < 30 and m["max_body_rate_deg_s"] < 90
+
+
+def test_without_the_backlash_inverse_scenario_II_limit_cycles():
+    # The mechanism the inverse removes: the motor has to cross the play
+    # (2 x 1-2 deg) at every reversal before the gimbal moves, a delay the
+    # NMPC's backlash-free model does not know; the roll axis (trim servo,
+    # +-3 deg with 1 deg play) limit-cycles at tens of deg/s.
+    with_inv = simulate("II", seeds=[1], nmpc_method="rti")
+    doc = json.loads((PAPER / "controller.json").read_text())
+    doc["actuator_compensation"]["gimbal_backlash_inverse"] = False
+    without = simulate("II", seeds=[1], nmpc_method="rti", controller=doc)
+
+    def roll_rate_sd(run):
+        t = run.trajectories[1]
+        return float(np.degrees(t.loc[(t.time_s > 5) & (t.time_s < 45), "omega_x_rad_s"].std()))
+
+    assert with_inv.runs[0]["metrics"]["stable"]
+    assert not without.runs[0]["metrics"]["stable"]
+    assert roll_rate_sd(without) > 2 * roll_rate_sd(with_inv)
+
+
+def test_ideal_model_cases_fly_a_controller_without_backlash_models():
+    from vtvl.simulate import apply_case_to_controller
+    text = (PAPER / "controller.json").read_text()
+    scen = json.loads((PAPER / "scenario.json").read_text())["scenarios"]
+    ideal = json.loads(apply_case_to_controller(text, scen["I"]))
+    assert ideal["ekf"]["process_model_includes"] == []
+    assert ideal["actuator_compensation"]["gimbal_backlash_inverse"] is False
+    assert apply_case_to_controller(text, scen["II"]) == text  # II flies the file as it is

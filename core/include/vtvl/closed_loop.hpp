@@ -2,6 +2,10 @@
 // sensors) -> estimator -> controller at 10 Hz, commands held between
 // controller instants and applied after a compute delay; the reference of
 // the scenario; fuel accounting; metrics of eqs. 18-20 and a stability verdict.
+// With the controller file's actuator_compensation the gimbal commands pass a
+// backlash inverse (sim/backlash_inverse.hpp) on their way to the plant; the
+// NMPC, its u_prev and the disturbance observer see the commands before it,
+// the EKF (which models the motor and the play) the commands after it.
 #pragma once
 #include <cstdint>
 #include <memory>

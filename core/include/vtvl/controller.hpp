@@ -54,10 +54,23 @@ struct PidGains {
   Vec3 position_kd = Vec3::Zero();
 };
 
+// Actuator compensation in the command path (controller file, optional
+// "actuator_compensation"): a backlash inverse on the gimbal commands. The
+// NMPC (or PID) then commands the gimbal side of the play; the motor command
+// is u + hw sign(u - p), p the play position replicated by the ideal play
+// operator, hw the play the EKF models (the vehicle file's, effects
+// overriding). A desired move within dead_zone of p holds the motor (no
+// chatter on noise). Needs "gimbal_backlash" in ekf.process_model_includes.
+struct ActuatorCompensation {
+  bool gimbal_backlash_inverse = false;
+  double dead_zone_rad = 0.05 * kPi / 180;  // [rad]
+};
+
 struct ControllerParams {
   std::string name;
   NmpcConfig nmpc;
   EkfConfig ekf;
+  ActuatorCompensation compensation;
   std::optional<PidGains> pid_gains;  // null in the paper's file
 };
 

@@ -3,6 +3,7 @@
 // MIL-F-8785C wind, disturbances, stability thresholds.
 #pragma once
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -91,6 +92,10 @@ struct ScenarioCase {
   std::string controller = "nmpc";  // "nmpc" | "pid" (the verification baseline)
   std::string controller_file;      // tuned controller file, relative to the scenario file ("" = none)
   std::vector<std::string> nmpc_prediction_includes;  // effects the NMPC model includes ("gimbal_backlash": II-naive)
+  // Replaces the controller file's ekf.process_model_includes for this case
+  // (the ideal-model scenarios: the controller models no backlash or
+  // compliance); without "gimbal_backlash" the backlash inverse is off too.
+  std::optional<std::vector<std::string>> ekf_process_model_includes;
 };
 
 struct ScenarioParams {

@@ -1,4 +1,5 @@
 // Loader of the controller file (vtvl.controller/1).
+#include <algorithm>
 #include "io/json_reader.hpp"
 #include "vtvl/controller.hpp"
 
@@ -92,6 +93,16 @@ ControllerParams parse_controller_json(const std::string& json_text, const std::
     }
     e.ignore("notes");
     e.finish();
+  }
+
+  if (auto a = root.optional_object("actuator_compensation")) {
+    c.compensation.gimbal_backlash_inverse = a->boolean("gimbal_backlash_inverse");
+    c.compensation.dead_zone_rad = a->number("dead_zone_deg", Range{0, 1, true, true}) * (kPi / 180);
+    a->finish();
+    const auto& inc = c.ekf.process_model_includes;
+    if (c.compensation.gimbal_backlash_inverse && std::find(inc.begin(), inc.end(), "gimbal_backlash") == inc.end())
+      throw InputError(file_label, "actuator_compensation.gimbal_backlash_inverse",
+                       "needs \"gimbal_backlash\" in ekf.process_model_includes (the inverse uses the EKF's play)");
   }
 
   {

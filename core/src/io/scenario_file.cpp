@@ -160,6 +160,14 @@ ScenarioParams parse_scenario_json(const std::string& json_text, const std::stri
             throw InputError(file_label, c.key_path("nmpc_prediction_includes") + "[" + std::to_string(k) + "]",
                              "must be \"gimbal_backlash\"");
       }
+      if (c.has("ekf_process_model_includes")) {
+        std::vector<std::string> inc = c.strings("ekf_process_model_includes");
+        for (size_t k = 0; k < inc.size(); ++k)
+          if (inc[k] != "gimbal_backlash" && inc[k] != "mount_compliance")
+            throw InputError(file_label, c.key_path("ekf_process_model_includes") + "[" + std::to_string(k) + "]",
+                             "must be \"gimbal_backlash\" or \"mount_compliance\", got \"" + inc[k] + "\"");
+        sc.ekf_process_model_includes = inc;
+      }
       c.finish();
       s.cases[it.key()] = sc;
     }

@@ -12,6 +12,7 @@
 #include "vtvl/errors.hpp"
 #include "vtvl/nmpc.hpp"
 #include "vtvl/pid_ff.hpp"
+#include "sim/backlash_inverse.hpp"
 #include "sim/disturbance_observer.hpp"
 #include "vtvl/quaternion.hpp"
 #include "vtvl/seeds.hpp"
@@ -139,6 +140,17 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
   Input u_applied = Input::Zero();
   u_applied(iu::throttle) = plant.state()(px::cmd + 3);  // the trim the plant starts with
   Input u_pending = u_applied;
+  Input u_ctrl_prev = u_applied;  // the controller's own last command (before the backlash inverse)
+  Input u_ctrl_before_switch = u_applied;
+  // Backlash inverse (controller file): the controller commands the gimbal side of the play, the
+  // motor is sent past it. Its play widths are the EKF's (the vehicle file's, effects overriding).
+  std::unique_ptr<BacklashInverse> inverse;
+  if (controller.compensation.gimbal_backlash_inverse) {
+    const Vec3 hw = vehicle.effects.gimbal_backlash_half_width_rad ? *vehicle.effects.gimbal_backlash_half_width_rad
+                                                                    : vehicle.backlash_half_width_rad;
+    inverse = std::make_unique<BacklashInverse>(hw, vehicle.command_limits_rad, controller.compensation.dead_zone_rad);
+    inverse->reset(u_applied);
+  }
   if (config.keep_sensors) {
     res.command_times_s.push_back(0.0);
     res.commands.push_back(u_applied);
@@ -206,14 +218,15 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
     x_est = est->state();
     const double mass = model.mass_properties(fuel_believed).mass_kg;
     if (observer && k > 0) {
-      observer->update(t_k - Ts, x_prev_est, u_before_switch, t_last_switch, u_applied, t_k, x_est, mass);
+      // The observer's model has no backlash: it sees the gimbal-side commands (before the inverse).
+      observer->update(t_k - Ts, x_prev_est, u_ctrl_before_switch, t_last_switch, u_ctrl_prev, t_k, x_est, mass);
       nmpc->set_disturbance(observer->force_ned_N(), observer->moment_body_Nm());
     }
     // Controller.
     const auto t0 = std::chrono::steady_clock::now();
     Input u_new;
     if (nmpc) {
-      nmpc->step(t_k, x_est, u_applied, mass, u_new);
+      nmpc->step(t_k, x_est, u_ctrl_prev, mass, u_new);
       const NmpcInfo& info = nmpc->info();
       res.qp_iterations.push_back(info.qp_iterations);
       res.sqp_iterations.push_back(info.sqp_iterations);
@@ -227,7 +240,9 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
       fail("controller returned a non-finite command", t_k);
       u_new = u_applied;
     }
-    u_pending = u_new;
+    u_ctrl_before_switch = u_ctrl_prev;
+    u_ctrl_prev = u_new;
+    u_pending = inverse ? inverse->apply(u_new) : u_new;
     const double delay = std::min(0.999 * Ts, config.measured_delay ? solve_s : config.compute_delay_s);
     // Advance the plant: the old command until the delay has passed, then the new one.
     const double t_switch = t_k + delay;
