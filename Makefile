@@ -3,7 +3,7 @@
 SHELL := /bin/bash
 PY := .venv/bin/python
 JOBS ?= $(shell nproc)
-CORE_SRC := $(shell find core CMakeLists.txt -name '*.cpp' -o -name '*.hpp' -o -name '*.h' -o -name 'CMakeLists.txt' 2>/dev/null)
+CORE_SRC := $(shell find core CMakeLists.txt -name '*.cpp' -o -name '*.hpp' -o -name '*.h' -o -name 'CMakeLists.txt' 2>/dev/null) $(wildcard schemas/lcm/*.lcm)
 TEST_SRC := $(wildcard tests/core/*.cpp)
 BENCH_SRC := $(wildcard bench/core/*.cpp)
 

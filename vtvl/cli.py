@@ -122,9 +122,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     from vtvl import regress
     from vtvl.study.cli import register as register_study
+    from vtvl.worker import register as register_worker
+    from vtvl.service.cli import register as register_serve
     from vtvl.validation.cli import register as register_validation
     regress.register(sub)
     register_study(sub)
+    register_worker(sub)
+    register_serve(sub)
     register_validation(sub)
 
     demo = sub.add_parser("demo", help="run the main job on the shipped defaults")

@@ -52,6 +52,23 @@ are stored too (``status``), so they are not retried either.
 recomputes the ``dominated`` flags of the whole study in the same
 transaction, so the non-dominated set is always consistent with the points.
 
+*Service additions (migration 002).* A study may carry its ``owner`` (the
+API token's name) and be cancelled (:meth:`cancel_study`): ``cancelled_at``
+is set, its pending tasks end at once as ``failed`` with the error
+``cancelled``, running ones at their worker's next check
+(:meth:`should_stop`), and no task of it is claimed again; the public state
+(:func:`public_state`) is then ``cancelled``. A task whose lease expired
+after ``max_attempts`` claims (its workers died) is marked ``failed`` by the
+next claim instead of staying ``running`` for ever; :meth:`release_task`
+gives a task back without spending an attempt (a worker shutting down).
+
+*Events.* ``study_events`` holds a study's progress, ids increasing (the
+SSE ids). The store writes the lifecycle events in the transaction that
+makes the change (``task_start`` on a claim, ``task_done``,
+``task_retry`` / ``task_failed``, ``study_done`` when the study's last task
+ends, ``study_cancelled``); workers add their own (``iteration``,
+``progress``) through :meth:`add_event`.
+
 *Encoding.* JSON columns carry non-finite floats explicitly as
 ``{"__float__": "inf" | "-inf" | "nan"}`` (:func:`encode` / :func:`decode`).
 """
@@ -72,6 +89,8 @@ from vtvl.study import pareto as pareto_math
 
 SQL_DIR = Path(__file__).resolve().parents[2] / "schemas" / "sql"
 TASK_STATES = ("pending", "running", "complete", "failed")
+STUDY_STATES = ("pending", "running", "complete", "failed", "cancelled")  # public: cancelled from cancelled_at
+TERMINAL_EVENTS = ("study_done", "study_cancelled")
 
 
 # ---------------------------------------------------------------------------------------------- encoding
@@ -109,6 +128,11 @@ def encode(obj: Any) -> str:
 
 def decode(text: Optional[str]) -> Any:
     return None if text is None else _dec(json.loads(text))
+
+
+def public_state(row: dict) -> str:
+    """A study row's state as the service shows it: ``cancelled`` once a cancel was requested."""
+    return "cancelled" if row.get("cancelled_at") is not None else row["state"]
 
 
 def worker_id() -> str:
@@ -197,15 +221,17 @@ class Store:
 
     # -- studies
     def create_study(self, name: str, study_hash: str, spec: dict, code_version: str,
-                     tasks: Iterable[tuple[str, dict]]) -> int:
+                     tasks: Iterable[tuple[str, dict]], owner: Optional[str] = None,
+                     evaluations_total: Optional[int] = None) -> int:
         """Insert a study and its tasks, or return the id of the study with this hash."""
         now = time.time()
         with self.transaction() as c:
             row = c.execute("SELECT study_id FROM studies WHERE study_hash = ?", (study_hash,)).fetchone()
             if row is not None:
                 return int(row[0])
-            sid = c.execute("INSERT INTO studies (name, study_hash, spec_json, code_version, created_at, updated_at)"
-                            " VALUES (?, ?, ?, ?, ?, ?)", (name, study_hash, encode(spec), code_version, now, now)
+            sid = c.execute("INSERT INTO studies (name, study_hash, spec_json, code_version, created_at, updated_at, "
+                            "owner, evaluations_total) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+                            (name, study_hash, encode(spec), code_version, now, now, owner, evaluations_total)
                             ).lastrowid
             c.executemany("INSERT INTO tasks (study_id, task_key, spec_json, created_at) VALUES (?, ?, ?, ?)",
                           [(sid, key, encode(tspec), now) for key, tspec in tasks])
@@ -234,6 +260,7 @@ class Store:
     def _refresh_study_state(self, c: sqlite3.Connection, study_id: int) -> None:
         counts = dict(c.execute("SELECT state, COUNT(*) FROM tasks WHERE study_id = ? GROUP BY state",
                                 (study_id,)).fetchall())
+        before = c.execute("SELECT state, cancelled_at FROM studies WHERE study_id = ?", (study_id,)).fetchone()
         if counts.get("pending", 0) or counts.get("running", 0):
             state = "running" if (counts.get("running", 0) or counts.get("complete", 0) or counts.get("failed", 0)) \
                 else "pending"
@@ -242,6 +269,139 @@ class Store:
         else:
             state = "complete"
         c.execute("UPDATE studies SET state = ?, updated_at = ? WHERE study_id = ?", (state, time.time(), study_id))
+        if state in ("complete", "failed") and before[0] not in ("complete", "failed") and before[1] is None:
+            self._event(c, study_id, None, "study_done", {"state": state, "tasks": {
+                k: int(counts.get(k, 0)) for k in TASK_STATES}})
+
+    # -- events
+    @staticmethod
+    def _event(c: sqlite3.Connection, study_id: int, task_id: Optional[int], kind: str, data: dict) -> int:
+        data = {**data, "kind": kind, "study_id": int(study_id), "task_id": task_id}
+        return int(c.execute("INSERT INTO study_events (study_id, task_id, kind, data_json, created_at) "
+                             "VALUES (?, ?, ?, ?, ?)", (int(study_id), task_id, kind, encode(data), time.time())
+                             ).lastrowid)
+
+    def add_event(self, study_id: int, kind: str, data: dict, task_id: Optional[int] = None) -> int:
+        """Store one progress event; returns its id (increasing: the SSE id)."""
+        with self.transaction() as c:
+            return self._event(c, study_id, task_id, kind, data)
+
+    def events(self, study_id: int, after_id: int = 0, limit: int = 1000, kinds: Optional[Iterable[str]] = None,
+               task_id: Optional[int] = None, newest: bool = False) -> list[dict]:
+        """The study's stored events with id > after_id, oldest first (newest first if `newest`)."""
+        sql = "SELECT * FROM study_events WHERE study_id = ? AND event_id > ?"
+        args: list[Any] = [int(study_id), int(after_id)]
+        if kinds is not None:
+            kinds = list(kinds)
+            sql += f" AND kind IN ({','.join('?' * len(kinds))})"
+            args += kinds
+        if task_id is not None:
+            sql += " AND task_id = ?"
+            args.append(int(task_id))
+        order = "DESC" if newest else "ASC"
+        rows = self._conn().execute(sql + f" ORDER BY event_id {order} LIMIT ?", (*args, int(limit))).fetchall()
+        out = []
+        for r in rows:
+            d = dict(r)
+            d["data"] = decode(d.pop("data_json"))
+            out.append(d)
+        return out
+
+    def last_event_id(self, study_id: Optional[int] = None) -> int:
+        """The newest event id of a study (of the whole store if None); 0 if none."""
+        if study_id is None:
+            row = self._conn().execute("SELECT MAX(event_id) FROM study_events").fetchone()
+        else:
+            row = self._conn().execute("SELECT MAX(event_id) FROM study_events WHERE study_id = ?",
+                                       (int(study_id),)).fetchone()
+        return int(row[0] or 0)
+
+    # -- the service's view of studies
+    def query_studies(self, owner: Optional[str] = None, state: Optional[str] = None, limit: int = 50,
+                      offset: int = 0) -> tuple[list[dict], int]:
+        """(a page of studies, newest first, with task counts; the total matching), filtered by owner / state."""
+        where, args = [], []
+        if owner is not None:
+            where.append("s.owner = ?")
+            args.append(owner)
+        if state == "cancelled":
+            where.append("s.cancelled_at IS NOT NULL")
+        elif state is not None:
+            where.append("s.state = ? AND s.cancelled_at IS NULL")
+            args.append(state)
+        w = (" WHERE " + " AND ".join(where)) if where else ""
+        conn = self._conn()
+        total = conn.execute(f"SELECT COUNT(*) FROM studies s{w}", args).fetchone()[0]
+        rows = conn.execute(
+            "SELECT s.study_id, s.name, s.state, s.owner, s.cancelled_at, s.created_at, s.updated_at, "
+            "s.evaluations_total, "
+            + ", ".join(f"(SELECT COUNT(*) FROM tasks t WHERE t.study_id = s.study_id AND t.state = '{k}') AS {k}"
+                        for k in TASK_STATES)
+            + f" FROM studies s{w} ORDER BY s.study_id DESC LIMIT ? OFFSET ?", (*args, int(limit), int(offset))
+        ).fetchall()
+        return [dict(r) for r in rows], int(total)
+
+    def count_queued(self, owner: Optional[str]) -> int:
+        """Studies of this owner still to finish (pending or running, not cancelled)."""
+        return self._conn().execute(
+            "SELECT COUNT(*) FROM studies WHERE owner IS ? AND state IN ('pending', 'running') "
+            "AND cancelled_at IS NULL", (owner,)).fetchone()[0]
+
+    def task_counts(self, study_id: int) -> dict:
+        counts = dict(self._conn().execute("SELECT state, COUNT(*) FROM tasks WHERE study_id = ? GROUP BY state",
+                                           (int(study_id),)).fetchall())
+        return {k: int(counts.get(k, 0)) for k in TASK_STATES}
+
+    def cancel_study(self, study_id: int) -> Optional[str]:
+        """Cancel a study that has not finished: returns None if cancelled now, else its (final) public state.
+
+        Pending tasks end at once; running ones when their worker next checks :meth:`should_stop`."""
+        now = time.time()
+        with self.transaction() as c:
+            row = c.execute("SELECT state, cancelled_at FROM studies WHERE study_id = ?", (int(study_id),)).fetchone()
+            if row is None:
+                raise KeyError(f"no study {study_id} in {self.path}")
+            if row[1] is not None or row[0] in ("complete", "failed"):
+                return public_state(dict(row))
+            c.execute("UPDATE studies SET cancelled_at = ?, updated_at = ? WHERE study_id = ?",
+                      (now, now, int(study_id)))
+            n = c.execute("UPDATE tasks SET state = 'failed', error = 'cancelled', finished_at = ? "
+                          "WHERE study_id = ? AND state = 'pending'", (now, int(study_id))).rowcount
+            running = c.execute("SELECT COUNT(*) FROM tasks WHERE study_id = ? AND state = 'running'",
+                                (int(study_id),)).fetchone()[0]
+            self._event(c, int(study_id), None, "study_cancelled", {"state": "cancelled", "tasks_cancelled": n,
+                                                                     "tasks_running": int(running)})
+            self._refresh_study_state(c, int(study_id))
+        return None
+
+    def is_cancelled(self, study_id: int) -> bool:
+        row = self._conn().execute("SELECT cancelled_at FROM studies WHERE study_id = ?", (int(study_id),)).fetchone()
+        return row is not None and row[0] is not None
+
+    def should_stop(self, task_id: int, owner: str) -> Optional[str]:
+        """Why a worker should stop its task now ('cancelled', 'lease lost'), or None to go on."""
+        row = self._conn().execute(
+            "SELECT t.state, t.lease_owner, s.cancelled_at FROM tasks t JOIN studies s USING (study_id) "
+            "WHERE t.task_id = ?", (int(task_id),)).fetchone()
+        if row is None:
+            return "task gone"
+        if row[2] is not None:
+            return "cancelled"
+        if row[0] != "running" or row[1] != owner:
+            return "lease lost"
+        return None
+
+    def release_task(self, task_id: int, owner: str) -> bool:
+        """Give a task back to the queue without spending an attempt (the worker is shutting down)."""
+        with self.transaction() as c:
+            row = c.execute("UPDATE tasks SET state = 'pending', lease_owner = NULL, lease_expires_at = NULL, "
+                            "attempts = MAX(attempts - 1, 0) "
+                            "WHERE task_id = ? AND lease_owner = ? AND state = 'running' RETURNING study_id",
+                            (int(task_id), owner)).fetchone()
+            if row is not None:
+                self._event(c, row[0], int(task_id), "task_released", {"owner": owner})
+                self._refresh_study_state(c, row[0])
+        return row is not None
 
     # -- tasks
     @staticmethod
@@ -267,7 +427,8 @@ class Store:
                    task_id: Optional[int] = None, max_attempts: int = 3) -> Optional[dict]:
         """Atomically lease one claimable task (pending, or running with an expired lease); None if none."""
         now = time.time()
-        where = ["(state = 'pending' OR (state = 'running' AND lease_expires_at < :now))", "attempts < :max_attempts"]
+        where = ["(state = 'pending' OR (state = 'running' AND lease_expires_at < :now))", "attempts < :max_attempts",
+                 "study_id IN (SELECT study_id FROM studies WHERE cancelled_at IS NULL)"]
         if study_id is not None:
             where.append("study_id = :study_id")
         if task_id is not None:
@@ -277,10 +438,21 @@ class Store:
                f"WHERE task_id = (SELECT task_id FROM tasks WHERE {' AND '.join(where)} ORDER BY task_id LIMIT 1) "
                f"RETURNING *")
         with self.transaction() as c:
+            # a lease that expired on its last attempt: its workers died; the task ends here, not stranded
+            for tid, sid, n in c.execute(
+                    "UPDATE tasks SET state = 'failed', finished_at = :now, lease_owner = NULL, "
+                    "lease_expires_at = NULL, error = 'lease expired on attempt ' || attempts || ' of ' || "
+                    ":max_attempts || ' (worker lost)' WHERE state = 'running' AND lease_expires_at < :now "
+                    "AND attempts >= :max_attempts RETURNING task_id, study_id, attempts",
+                    {"now": now, "max_attempts": max_attempts}).fetchall():
+                self._event(c, sid, tid, "task_failed", {"error": f"lease expired on attempt {n} (worker lost)"})
+                self._refresh_study_state(c, sid)
             row = c.execute(sql, {"owner": owner, "expires": now + lease_s, "now": now, "study_id": study_id,
                                   "task_id": task_id, "max_attempts": max_attempts}).fetchone()
             task = self._task(row)
             if task is not None:
+                self._event(c, task["study_id"], task["task_id"], "task_start",
+                            {"task_key": task["task_key"], "attempt": task["attempts"], "owner": owner})
                 self._refresh_study_state(c, task["study_id"])
         return task
 
@@ -297,19 +469,26 @@ class Store:
         with self.transaction() as c:
             row = c.execute("UPDATE tasks SET state = 'complete', result_json = ?, finished_at = ?, "
                             "lease_owner = NULL, lease_expires_at = NULL, error = NULL "
-                            "WHERE task_id = ? AND lease_owner = ? AND state = 'running' RETURNING study_id",
+                            "WHERE task_id = ? AND lease_owner = ? AND state = 'running' RETURNING study_id, task_key",
                             (encode(result), time.time(), int(task_id), owner)).fetchone()
             if row is not None:
+                self._event(c, row[0], int(task_id), "task_done", {
+                    "task_key": row[1], "objective": result.get("objective"), "feasible": result.get("feasible"),
+                    "objectives": result.get("objectives"), "evaluations": result.get("evaluations"),
+                    "requests": (result.get("optimizer") or {}).get("requests")})
                 self._refresh_study_state(c, row[0])
         return row is not None
 
     def fail_task(self, task_id: int, owner: str, error: str, retry: bool = True, max_attempts: int = 3) -> bool:
         with self.transaction() as c:
-            row = c.execute("UPDATE tasks SET state = CASE WHEN ? AND attempts < ? THEN 'pending' ELSE 'failed' END, "
+            row = c.execute("UPDATE tasks SET state = CASE WHEN ? AND attempts < ? AND (SELECT cancelled_at FROM "
+                            "studies s WHERE s.study_id = tasks.study_id) IS NULL THEN 'pending' ELSE 'failed' END, "
                             "error = ?, finished_at = ?, lease_owner = NULL, lease_expires_at = NULL "
-                            "WHERE task_id = ? AND lease_owner = ? AND state = 'running' RETURNING study_id",
+                            "WHERE task_id = ? AND lease_owner = ? AND state = 'running' RETURNING study_id, state",
                             (1 if retry else 0, max_attempts, error, time.time(), int(task_id), owner)).fetchone()
             if row is not None:
+                self._event(c, row[0], int(task_id), "task_retry" if row[1] == "pending" else "task_failed",
+                            {"error": error})
                 self._refresh_study_state(c, row[0])
         return row is not None
 

@@ -1,0 +1,122 @@
+"""Response schemas of the REST API (one family per resource)."""
+from __future__ import annotations
+
+import math
+from typing import Any, Literal, Optional
+
+from pydantic import BaseModel, Field
+
+State = Literal["pending", "running", "complete", "failed", "cancelled"]
+
+
+def finite(x: Any) -> Any:
+    """JSON-safe: non-finite floats become None, recursively (responses never carry NaN)."""
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {str(k): finite(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [finite(v) for v in x]
+    return x
+
+
+class TaskCounts(BaseModel):
+    pending: int = 0
+    running: int = 0
+    complete: int = 0
+    failed: int = 0
+
+
+class StudyCreated(BaseModel):
+    id: int
+    name: str
+    state: State
+    tasks: int = Field(description="tasks planned (integer values x Pareto points)")
+    evaluations_planned: int = Field(description="upper bound: optimizer budget x batch size x tasks")
+    existing: bool = Field(description="true when this owner had submitted the same study: its id is returned")
+    location: str
+
+
+class StudySummary(BaseModel):
+    id: int
+    name: str
+    owner: Optional[str]
+    state: State
+    created_at: float
+    updated_at: float
+    tasks: TaskCounts
+
+
+class StudyPage(BaseModel):
+    items: list[StudySummary]
+    total: int
+    limit: int
+    offset: int
+    next: Optional[str] = Field(description="the next page's URL, if any")
+
+
+class RunningTask(BaseModel):
+    task_id: int
+    task_key: str
+    attempts: int
+    lease_owner: Optional[str]
+    iteration: Optional[int] = None
+    evaluations_done: Optional[int] = None
+    evaluations_total: Optional[int] = None
+    best_objective: Optional[float] = None
+
+
+class Progress(BaseModel):
+    tasks_total: int
+    tasks_ended: int
+    fraction: float = Field(description="tasks ended / tasks, plus the running tasks' evaluation fractions")
+    evaluations_stored: int
+    evaluations_planned: Optional[int]
+    last_event_id: int = Field(description="the newest stored event (SSE id)")
+    running: list[RunningTask]
+
+
+class BestPoint(BaseModel):
+    metric: str
+    value: Optional[float]
+    task_id: int
+    design: dict[str, Optional[float]]
+    objectives: dict[str, Optional[float]]
+
+
+class ParetoSummary(BaseModel):
+    points: int = Field(description="non-dominated feasible points")
+    hypervolume: Optional[float]
+    reference_point: list[Optional[float]]
+
+
+class TaskError(BaseModel):
+    task_id: int
+    task_key: str
+    state: str
+    error: str
+
+
+class StudyDetail(StudySummary):
+    objectives: list[str]
+    progress: Progress
+    best: list[BestPoint]
+    pareto: ParetoSummary
+    errors: list[TaskError]
+    links: dict[str, str]
+
+
+class Cancelled(BaseModel):
+    id: int
+    state: State
+    tasks: TaskCounts
+
+
+class Health(BaseModel):
+    status: Literal["ok"]
+    version: str
+    schema_version: int
+    local_mode: bool
+    lcm: Optional[str]
+    lcm_live: bool
+    tasks: TaskCounts

@@ -1,0 +1,332 @@
+"""/v1/studies: submit, list, read, cancel, progress events (SSE), Pareto downloads, the HTML report."""
+from __future__ import annotations
+
+import asyncio
+import io
+import time
+from typing import Annotated, Any, Optional
+
+from fastapi import APIRouter, Header, HTTPException, Path, Query, Request
+from fastapi.responses import HTMLResponse, JSONResponse, Response, StreamingResponse
+from starlette.concurrency import run_in_threadpool
+
+from vtvl.service.auth import CurrentPrincipal, CurrentSubmitter, Principal
+from vtvl.service.models import (BestPoint, Cancelled, ParetoSummary, Progress, RunningTask, State, StudyCreated,
+                                 StudyDetail, StudyPage, StudySummary, TaskCounts, TaskError, finite)
+from vtvl.study.store import TERMINAL_EVENTS, Store, encode, public_state
+
+router = APIRouter(prefix="/v1/studies", tags=["studies"])
+
+MAX_ID = 2 ** 63 - 1
+StudyId = Annotated[int, Path(ge=1, le=MAX_ID, description="the study's id")]
+NOT_FOUND = {404: {"description": "no such study (or not this token's)"}}
+AUTH = {401: {"description": "missing or unknown token"}}
+TERMINAL = ("complete", "failed", "cancelled")
+
+
+def _store(request: Request) -> Store:
+    return request.app.state.store
+
+
+def _study_row(store: Store, study_id: int, who: Principal) -> dict:
+    try:
+        row = store.get_study(study_id)
+    except KeyError:
+        raise HTTPException(status_code=404, detail=f"no study {study_id}") from None
+    if not who.owns(row.get("owner")):
+        raise HTTPException(status_code=404, detail=f"no study {study_id}")
+    return row
+
+
+def _summary(row: dict, counts: dict) -> StudySummary:
+    return StudySummary(id=row["study_id"], name=row["name"], owner=row.get("owner"), state=public_state(row),
+                        created_at=row["created_at"], updated_at=row["updated_at"], tasks=TaskCounts(**counts))
+
+
+def _links(sid: int) -> dict:
+    base = f"/v1/studies/{sid}"
+    return {"self": base, "events": f"{base}/events", "cancel": f"{base}/cancel", "csv": f"{base}/pareto.csv",
+            "parquet": f"{base}/pareto.parquet", "json": f"{base}/pareto.json", "report": f"{base}/report"}
+
+
+# ---------------------------------------------------------------------------------------------- submit, list
+
+@router.post("", status_code=201, response_model=StudyCreated,
+             responses={200: {"model": StudyCreated, "description": "the same study was already submitted"},
+                        **AUTH, 403: {"description": "read-only token"},
+                        413: {"description": "body over the size limit"},
+                        422: {"description": "not a valid study: detail[0].path names the field"},
+                        429: {"description": "too many queued studies for this token"}},
+             openapi_extra={"requestBody": {"required": True, "content": {"application/json": {"schema": {
+                 "type": "object", "description": "a study file (schemas/json/study.schema.json, vtvl.study/1)",
+                 "additionalProperties": True}}}}})
+async def submit_study(request: Request, who: CurrentSubmitter) -> Any:
+    """Submit a study file as JSON. Validated; 422 names the field path; returns the id and a Location."""
+    body = await request.body()
+    return await run_in_threadpool(_submit, request, who, body)
+
+
+def _submit(request: Request, who: Principal, body: bytes) -> JSONResponse:
+    from vtvl.schemas import loads_document
+    from vtvl.service.submit import SubmitError, evaluations_planned, owner_hash, prepare
+    from vtvl.study.runner import code_version
+    cfg, store = request.app.state.config, _store(request)
+    queued = store.count_queued(who.name)
+    if queued >= cfg.max_queued_per_token:
+        raise HTTPException(status_code=429, detail=f"{who.name!r} has {queued} studies queued or running (at most "
+                                                    f"{cfg.max_queued_per_token}); wait for one or cancel one")
+    try:
+        doc = loads_document(body.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError) as e:
+        return _invalid("", f"not valid JSON: {e}", "json_invalid")
+    try:
+        rs, tasks = prepare(doc, cfg)
+    except SubmitError as e:
+        return _invalid(e.path, e.message)
+    except RecursionError:
+        return _invalid("", "the document is nested too deeply")
+    key = owner_hash(rs.hash, who.name)
+    existing = store.find_study(key)
+    planned = evaluations_planned(rs, len(tasks))
+    sid = existing if existing is not None else store.create_study(
+        rs.name, key, rs.resolved_doc, code_version(), tasks, owner=who.name, evaluations_total=planned)
+    row = store.get_study(sid)
+    out = StudyCreated(id=sid, name=row["name"], state=public_state(row), tasks=len(tasks),
+                       evaluations_planned=planned, existing=existing is not None, location=f"/v1/studies/{sid}")
+    return JSONResponse(out.model_dump(), status_code=200 if existing is not None else 201,
+                        headers={"Location": f"/v1/studies/{sid}"})
+
+
+def _invalid(path: str, msg: str, kind: str = "study_invalid") -> JSONResponse:
+    from vtvl.study.model import parse_path
+    loc: list = ["body"]
+    if path:
+        try:
+            head, rest = parse_path(path)
+            loc += [head, *rest]
+        except Exception:  # noqa: BLE001 - an odd path is still reported as text
+            loc.append(path)
+    return JSONResponse(status_code=422, content={"detail": [
+        {"loc": loc, "path": path, "msg": msg, "type": kind}]})
+
+
+@router.get("", response_model=StudyPage, responses=AUTH)
+def list_studies(request: Request, who: CurrentPrincipal,
+                 state: Annotated[Optional[State], Query(description="only studies in this state")] = None,
+                 limit: Annotated[int, Query(ge=1, le=1000)] = 50,
+                 offset: Annotated[int, Query(ge=0, le=2 ** 62)] = 0) -> StudyPage:
+    """The token's studies, newest first, filtered by state, paginated (limit, offset)."""
+    cfg = request.app.state.config
+    limit = min(limit, cfg.page_size_max)
+    rows, total = _store(request).query_studies(None if who.sees_all else who.name, state, limit, offset)
+    items = [_summary(r, {k: r[k] for k in ("pending", "running", "complete", "failed")}) for r in rows]
+    nxt = None
+    if offset + limit < total:
+        nxt = f"/v1/studies?limit={limit}&offset={offset + limit}" + (f"&state={state}" if state else "")
+    return StudyPage(items=items, total=total, limit=limit, offset=offset, next=nxt)
+
+
+# ---------------------------------------------------------------------------------------------- one study
+
+def study_detail(store: Store, row: dict) -> StudyDetail:
+    sid = row["study_id"]
+    tasks = store.tasks(sid)
+    counts = {k: sum(1 for t in tasks if t["state"] == k) for k in ("pending", "running", "complete", "failed")}
+    names = [o["metric"] for o in row["spec"]["objectives"]]
+    running = []
+    frac = float(counts["complete"] + counts["failed"])
+    for t in tasks:
+        if t["state"] != "running":
+            continue
+        evs = store.events(sid, 0, limit=1, kinds=("iteration", "progress"), task_id=t["task_id"], newest=True)
+        d = evs[0]["data"] if evs else {}
+        rt = RunningTask(task_id=t["task_id"], task_key=t["task_key"], attempts=t["attempts"],
+                         lease_owner=t["lease_owner"], iteration=d.get("iteration"),
+                         evaluations_done=d.get("evaluations_done"), evaluations_total=d.get("evaluations_total"),
+                         best_objective=finite(d.get("best_objective")))
+        if rt.evaluations_done is not None and rt.evaluations_total:
+            frac += min(1.0, rt.evaluations_done / rt.evaluations_total)
+        running.append(rt)
+    points = store.pareto_points(sid)
+    best = []
+    for m in names:
+        cands = [p for p in points if isinstance(p["objectives"].get(m), float)]
+        if cands:
+            p = min(cands, key=lambda p: (p["objectives"][m], p["task_id"]))
+            best.append(BestPoint(metric=m, value=finite(p["objectives"][m]), task_id=p["task_id"],
+                                  design=finite(p["design"]), objectives=finite(p["objectives"])))
+    try:
+        hv, ref = store.hypervolume(sid)
+    except Exception:  # noqa: BLE001 - no finite reference yet
+        hv, ref = None, []
+    errors = [TaskError(task_id=t["task_id"], task_key=t["task_key"], state=t["state"], error=t["error"])
+              for t in tasks if t.get("error")]
+    progress = Progress(tasks_total=len(tasks), tasks_ended=counts["complete"] + counts["failed"],
+                        fraction=frac / len(tasks) if tasks else 1.0, evaluations_stored=store.count_evaluations(sid),
+                        evaluations_planned=row.get("evaluations_total"), last_event_id=store.last_event_id(sid),
+                        running=running)
+    s = _summary(row, counts)
+    return StudyDetail(**s.model_dump(), objectives=names, progress=progress, best=best,
+                       pareto=ParetoSummary(points=len(points), hypervolume=finite(hv), reference_point=finite(ref)),
+                       errors=errors, links=_links(sid))
+
+
+@router.get("/{study_id}", response_model=StudyDetail, responses={**AUTH, **NOT_FOUND})
+def get_study(request: Request, study_id: StudyId, who: CurrentPrincipal) -> StudyDetail:
+    """State, progress (stored: it survives restarts), best point per objective, Pareto summary."""
+    store = _store(request)
+    return study_detail(store, _study_row(store, study_id, who))
+
+
+@router.post("/{study_id}/cancel", response_model=Cancelled,
+             responses={**AUTH, **NOT_FOUND, 403: {"description": "read-only token"},
+                        409: {"description": "the study has already finished"}})
+def cancel_study(request: Request, study_id: StudyId, who: CurrentSubmitter) -> Cancelled:
+    """Cancel a study: its pending tasks end now, running ones at their worker's next check."""
+    store = _store(request)
+    _study_row(store, study_id, who)
+    final = store.cancel_study(study_id)
+    if final is not None:
+        raise HTTPException(status_code=409, detail=f"study {study_id} has already finished ({final})")
+    evs = store.events(study_id, 0, limit=1, kinds=("study_cancelled",), newest=True)
+    relay = request.app.state.relay
+    if evs and relay.loop is not None:
+        relay.loop.call_soon_threadsafe(relay.notify, evs[0])
+    return Cancelled(id=study_id, state="cancelled", tasks=TaskCounts(**store.task_counts(study_id)))
+
+
+# ---------------------------------------------------------------------------------------------- events (SSE)
+
+def _sse(ev: dict, extra: Optional[dict] = None) -> bytes:
+    data = dict(ev["data"])
+    if extra:
+        data.update(extra)
+    return f"id: {ev['event_id']}\nevent: {ev['kind']}\ndata: {encode(data)}\n\n".encode()
+
+
+@router.get("/{study_id}/events", responses={
+    **AUTH, **NOT_FOUND, 200: {"content": {"text/event-stream": {}},
+                               "description": "Server-Sent Events: id = stored event id, event = kind, data = JSON"}})
+async def study_events(request: Request, study_id: StudyId, who: CurrentPrincipal,
+                       last_event_id: Annotated[Optional[int], Header(ge=0, le=MAX_ID, alias="Last-Event-ID")] = None,
+                       after: Annotated[Optional[int], Query(ge=0, le=MAX_ID,
+                                                             description="like Last-Event-ID")] = None,
+                       follow: Annotated[bool, Query(description="false: send what is stored and end")] = True
+                       ) -> StreamingResponse:
+    """The study's progress as Server-Sent Events, live (relayed from LCM) and from the store.
+
+    Resumes after ``Last-Event-ID`` (or ``?after=``); ends after the study's terminal event
+    (``study_done`` or ``study_cancelled``)."""
+    store = _store(request)
+    await run_in_threadpool(_study_row, store, study_id, who)
+    cfg, relay = request.app.state.config, request.app.state.relay
+    start = max(last_event_id or 0, after or 0)
+
+    async def stream():
+        last = start
+        q = relay.subscribe(study_id)
+        try:
+            yield b"retry: 1000\n\n"
+            keepalive_at = time.monotonic() + cfg.sse_keepalive_s
+            while True:
+                row = await run_in_threadpool(store.get_study, study_id)
+                finished = public_state(row) in TERMINAL
+                while True:  # catch up from the store
+                    evs = await run_in_threadpool(store.events, study_id, last, 500)
+                    for ev in evs:
+                        yield _sse(ev)
+                        last = ev["event_id"]
+                        if ev["kind"] in TERMINAL_EVENTS:
+                            return
+                    if len(evs) < 500:
+                        break
+                if finished or not follow:
+                    return
+                try:
+                    ev = await asyncio.wait_for(q.get(), timeout=cfg.sse_poll_s)
+                except asyncio.TimeoutError:
+                    if time.monotonic() > keepalive_at:
+                        keepalive_at = time.monotonic() + cfg.sse_keepalive_s
+                        yield b": keepalive\n\n"
+                    continue
+                if ev["event_id"] <= last:
+                    continue
+                gap = await run_in_threadpool(store.events, study_id, last, 500)
+                for g in gap:  # what the multicast lost or what came before, in order
+                    if g["event_id"] >= ev["event_id"]:
+                        break
+                    yield _sse(g)
+                    last = g["event_id"]
+                    if g["kind"] in TERMINAL_EVENTS:
+                        return
+                extra = {"published_utime": ev.get("utime"), "relayed_utime": ev.get("received_utime")} \
+                    if "utime" in ev else None
+                yield _sse(ev, extra)
+                last = ev["event_id"]
+                if ev["kind"] in TERMINAL_EVENTS:
+                    return
+        finally:
+            relay.unsubscribe(study_id, q)
+
+    return StreamingResponse(stream(), media_type="text/event-stream",
+                             headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
+
+
+# ---------------------------------------------------------------------------------------------- results
+
+AllPoints = Annotated[bool, Query(description="every task's point, dominated and infeasible too")]
+
+
+@router.get("/{study_id}/pareto.csv", response_class=Response,
+            responses={**AUTH, **NOT_FOUND, 200: {"content": {"text/csv": {}}}})
+def pareto_csv(request: Request, study_id: StudyId, who: CurrentPrincipal, all: AllPoints = False) -> Response:
+    """The non-dominated points (design, objectives, reported quantities) as CSV, one row a point."""
+    from vtvl.study.runner import pareto_frame
+    store = _store(request)
+    _study_row(store, study_id, who)
+    df = pareto_frame(store, study_id, all_points=all)
+    return Response(df.to_csv(index=False), media_type="text/csv",
+                    headers={"Content-Disposition": f'attachment; filename="study-{study_id}-pareto.csv"'})
+
+
+@router.get("/{study_id}/pareto.parquet", response_class=Response,
+            responses={**AUTH, **NOT_FOUND, 200: {"content": {"application/vnd.apache.parquet": {}}}})
+def pareto_parquet(request: Request, study_id: StudyId, who: CurrentPrincipal, all: AllPoints = False) -> Response:
+    """The same table as Parquet."""
+    from vtvl.study.runner import pareto_frame
+    store = _store(request)
+    _study_row(store, study_id, who)
+    buf = io.BytesIO()
+    pareto_frame(store, study_id, all_points=all).to_parquet(buf, index=False)
+    return Response(buf.getvalue(), media_type="application/vnd.apache.parquet",
+                    headers={"Content-Disposition": f'attachment; filename="study-{study_id}-pareto.parquet"'})
+
+
+@router.get("/{study_id}/pareto.json", responses={**AUTH, **NOT_FOUND})
+def pareto_json(request: Request, study_id: StudyId, who: CurrentPrincipal, all: AllPoints = False) -> Response:
+    """The points with everything the store holds (non-finite numbers tagged as the store does)."""
+    store = _store(request)
+    row = _study_row(store, study_id, who)
+    pts = store.pareto_points(study_id, non_dominated_only=not all)
+    body = {"study_id": study_id, "objectives": [o["metric"] for o in row["spec"]["objectives"]],
+            "points": [{k: p[k] for k in ("task_id", "design", "objectives", "constraints", "reported", "feasible",
+                                          "dominated")} for p in pts]}
+    return Response(encode(body), media_type="application/json")
+
+
+@router.get("/{study_id}/report", response_class=HTMLResponse, responses={**AUTH, **NOT_FOUND})
+def report(request: Request, study_id: StudyId, who: CurrentPrincipal) -> HTMLResponse:
+    """A self-contained HTML report: Pareto front in pairs of objectives, convergence, chosen designs'
+    parameters, trajectory figures of the best point per objective (inline PNGs)."""
+    from vtvl.study.report import build_report
+    store = _store(request)
+    row = _study_row(store, study_id, who)
+    cache = request.app.state.reports
+    key = (study_id, row["updated_at"], store.last_event_id(study_id))
+    html = cache.get(key)
+    if html is None:
+        html = build_report(store, study_id, trajectories=request.app.state.config.report_trajectories)
+        if public_state(row) in TERMINAL:
+            cache.put(key, html)
+    return HTMLResponse(html)
+

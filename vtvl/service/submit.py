@@ -1,0 +1,112 @@
+"""A study from an untrusted request: parsed, checked against the service's limits, resolved.
+
+Beyond the study file's own validation (``vtvl.study.model.load_study``:
+JSON Schema, pydantic, meaning), a submitted study may only name files
+inside the service's ``files_root`` (relative paths start at
+``study_dir``), only an allowed evaluator, and must stay within the
+configured sizes (tasks, optimizer budget, seeds). Every refusal is a
+:class:`SubmitError` with the field path, which the route turns into a 422.
+"""
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+from typing import Any
+
+from vtvl.service.config import ServiceConfig
+
+
+class SubmitError(ValueError):
+    def __init__(self, path: str, message: str):
+        self.path, self.message = path, message
+        super().__init__(f"{path or '<body>'}: {message}")
+
+
+def _inside(p: Path, root: Path) -> bool:
+    try:
+        p.resolve().relative_to(root.resolve())
+        return True
+    except ValueError:
+        return False
+
+
+def _check_file(value: Any, base: Path, root: Path, field: str) -> None:
+    if not isinstance(value, str):
+        return
+    p = Path(value)
+    if p.is_absolute() or not _inside(base / p, root):
+        raise SubmitError(field, f"{value!r} is outside the service's files ({root}); name a file under it, "
+                                 "relative to the studies folder, or give the document inline")
+
+
+def check_files(doc: Any, cfg: ServiceConfig) -> None:
+    """Refuse any file the study would read outside files_root (base documents, a scenario's controller files)."""
+    if not isinstance(doc, dict) or not isinstance(doc.get("base"), dict):
+        return  # the schema check names the problem
+    base, root, sdir = doc["base"], Path(cfg.files_root), Path(cfg.study_dir)
+    for key in ("vehicle", "controller", "scenario"):
+        _check_file(base.get(key), sdir, root, f"base.{key}")
+    scen = base.get("scenario")
+    if isinstance(scen, dict) and isinstance(scen.get("scenarios"), dict):
+        from vtvl.files import default_path
+        sbase = default_path("scenario").parent  # where an inline scenario's controller files resolve
+        for label, case in scen["scenarios"].items():
+            if isinstance(case, dict):
+                _check_file(case.get("controller_file"), sbase, root,
+                            f"base.scenario.scenarios.{label}.controller_file")
+
+
+def check_limits(rs, n_tasks: int, cfg: ServiceConfig) -> None:
+    st = rs.study
+    if st.evaluator not in cfg.allowed_evaluators:
+        raise SubmitError("evaluator", f"{st.evaluator!r} is not an evaluator this service runs "
+                                       f"(allowed: {', '.join(cfg.allowed_evaluators)})")
+    if st.optimizer.max_evaluations > cfg.max_evaluations_per_task or st.optimizer.max_evaluations < 1:
+        raise SubmitError("optimizer.max_evaluations", f"{st.optimizer.max_evaluations} outside 1.."
+                                                       f"{cfg.max_evaluations_per_task} (this service's limit)")
+    if len(st.monte_carlo_seeds) > cfg.max_seeds:
+        raise SubmitError("seeds", f"{len(st.monte_carlo_seeds)} seeds; this service runs at most {cfg.max_seeds}")
+    if n_tasks > cfg.max_tasks_per_study:
+        raise SubmitError("pareto", f"the study makes {n_tasks} tasks (integer values x Pareto points); this "
+                                    f"service takes at most {cfg.max_tasks_per_study}")
+
+
+def owner_hash(study_hash: str, owner: str) -> str:
+    """A study's identity in the service's store: its content and who submitted it."""
+    return hashlib.sha256(f"{owner}|{study_hash}".encode()).hexdigest()
+
+
+def evaluations_planned(rs, n_tasks: int) -> int:
+    st = rs.study
+    per_request = (1 + (len(st.continuous) if st.optimizer.algorithm.startswith("LD_") else 0)) \
+        * len(st.monte_carlo_seeds)
+    return per_request * st.optimizer.max_evaluations * n_tasks
+
+
+def prepare(doc: Any, cfg: ServiceConfig):
+    """(resolved study, planned tasks) of a submitted document, or SubmitError / StudyFileError."""
+    from vtvl.study.model import StudyFileError, load_study
+    from vtvl.study.runner import plan_tasks
+    if not isinstance(doc, dict):
+        raise SubmitError("", f"a study is a JSON object, not {type(doc).__name__}")
+    # cheap bounds first: a 'divisions' of 10^6 must not be planned at all
+    ws = ((doc.get("pareto") or {}) if isinstance(doc.get("pareto"), dict) else {}).get("weighted_sum")
+    n_obj = len(doc["objectives"]) if isinstance(doc.get("objectives"), list) else 1
+    if isinstance(ws, dict) and isinstance(ws.get("divisions"), int) and not isinstance(ws["divisions"], bool) \
+            and (ws["divisions"] + 1) ** max(1, n_obj) > 100 * cfg.max_tasks_per_study ** 2:
+        raise SubmitError("pareto.weighted_sum.divisions", f"{ws['divisions']} divisions over {n_obj} objectives "
+                                                            f"make too many tasks (at most {cfg.max_tasks_per_study})")
+    check_files(doc, cfg)
+    try:
+        rs = load_study(doc, base_dir=cfg.study_dir)
+    except StudyFileError as e:
+        raise SubmitError(e.path, e.reason) from None
+    n_int = 1
+    for v in rs.study.integers:
+        n_int *= len(v.values or [])
+    if n_int > cfg.max_tasks_per_study:
+        raise SubmitError("variables", f"the integer variables make {n_int} combinations; this service takes at "
+                                       f"most {cfg.max_tasks_per_study} tasks")
+    tasks = plan_tasks(rs)
+    check_limits(rs, len(tasks), cfg)
+    return rs, tasks

@@ -1,0 +1,233 @@
+"""A study's self-contained HTML report: one file, figures inline as base64 PNGs.
+
+Sections: the summary (state, tasks, evaluations, hypervolume); the Pareto
+front in every pair of objectives (non-dominated points labelled by task,
+dominated and infeasible ones grey); the convergence history of every task
+(scalarised objective per optimizer request, best feasible so far); the
+chosen designs' parameters and objectives (one table row per non-dominated
+point, ``id="point-<task_id>"``, and the point the study's select weights
+pick); and a trajectory figure of the best point per objective - one
+closed-loop flight of that design on the study's first seed (studies with an
+analytic evaluator have no flight, and the report says so).
+"""
+from __future__ import annotations
+
+import base64
+import html
+import io
+import itertools
+import math
+import time
+from typing import Optional
+
+from vtvl.study.store import Store, public_state
+
+
+def _png(fig) -> str:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90)
+    import matplotlib.pyplot as plt
+    plt.close(fig)
+    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _fmt(x) -> str:
+    if isinstance(x, bool):
+        return str(x)
+    if isinstance(x, (int, float)):
+        return "nan" if isinstance(x, float) and not math.isfinite(x) else f"{x:.6g}"
+    return html.escape(str(x))
+
+
+def _pareto_figures(names: list[str], all_points: list[dict]) -> list[tuple[str, str]]:
+    plt = _plt()
+    out = []
+    pairs = list(itertools.combinations(range(len(names)), 2)) or [(0, 0)]
+    for i, j in pairs:
+        fig, ax = plt.subplots(figsize=(5.5, 4.2))
+        for p in all_points:
+            x = p["objectives"].get(names[i])
+            y = p["objectives"].get(names[j]) if i != j else p["task_id"]
+            if not (isinstance(x, (int, float)) and isinstance(y, (int, float))
+                    and math.isfinite(x) and math.isfinite(y)):
+                continue
+            nd = p["feasible"] and not p["dominated"]
+            ax.scatter([x], [y], c="C0" if nd else "0.7", marker="o" if p["feasible"] else "x", zorder=3 if nd else 2)
+            if nd:
+                ax.annotate(f"task {p['task_id']}", (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7)
+        ax.set_xlabel(names[i])
+        ax.set_ylabel(names[j] if i != j else "task")
+        ax.set_title(f"{names[i]} vs {names[j]}" if i != j else names[i])
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        out.append((f"{names[i]} vs {names[j]}" if i != j else names[i], _png(fig)))
+    return out
+
+
+def _convergence_figure(tasks: list[dict]) -> Optional[str]:
+    plt = _plt()
+    runs = [(t, (t.get("result") or {}).get("history") or []) for t in tasks]
+    runs = [(t, h) for t, h in runs if h]
+    if not runs:
+        return None
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for k, (t, h) in enumerate(runs):
+        xs = [e["request"] for e in h]
+        ys = [e["scalar"] for e in h]
+        best, bys = math.inf, []
+        for e in h:
+            if e["feasible"] and e["scalar"] < best:
+                best = e["scalar"]
+            bys.append(best if math.isfinite(best) else math.nan)
+        c = f"C{k % 10}"
+        ax.plot(xs, ys, ".", color=c, alpha=0.35, ms=3)
+        ax.plot(xs, bys, "-", color=c, label=f"task {t['task_id']}")
+    ax.set_xlabel("optimizer request")
+    ax.set_ylabel("scalarised objective")
+    ax.set_yscale("symlog", linthresh=1e-3)
+    ax.grid(alpha=0.3)
+    if len(runs) <= 12:
+        ax.legend(fontsize=7, ncol=2)
+    ax.set_title("convergence: best feasible so far (lines), every request (dots)")
+    fig.tight_layout()
+    return _png(fig)
+
+
+def _trajectory(rs, point: dict, seed: int, title: str) -> str:
+    """One closed-loop flight of a design; its outputs like the paper's figures."""
+    import vtvl
+    from vtvl.figures import flight_figure
+    docs = rs.design_documents(point["design"])
+    b = rs.study.base
+    run = vtvl.simulate(b.scenario_label, seeds=[seed], vehicle=docs["vehicle"], controller=docs["controller"],
+                        scenario_file=rs.scenario, estimator=b.estimator, nmpc_method=b.nmpc_method,
+                        compute_delay_s=b.compute_delay_s, threads=1, keep_trajectories=True)
+    df = next(iter(run.trajectories.values()))
+    buf = io.BytesIO()
+    import tempfile
+    from pathlib import Path
+    with tempfile.TemporaryDirectory() as d:
+        path = flight_figure(df, Path(d) / "flight.png", title)
+        buf.write(path.read_bytes())
+    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()
+
+
+CSS = """body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;color:#222}
+table{border-collapse:collapse;font-size:13px;margin:1em 0}td,th{border:1px solid #ccc;padding:3px 7px;text-align:right}
+th{background:#f2f2f2}td.k{text-align:left}img{max-width:100%}.note{color:#666}figure{display:inline-block;margin:.5em}"""
+
+
+def build_report(store: Store, study_id: int, trajectories: bool = True) -> str:
+    from vtvl.study.model import DEFAULT_EVALUATOR, load_study
+    from vtvl.study.runner import select_point
+    row = store.get_study(study_id)
+    spec = row["spec"]
+    names = [o["metric"] for o in spec["objectives"]]
+    tasks = store.tasks(study_id)
+    front = store.pareto_points(study_id)
+    every = store.pareto_points(study_id, non_dominated_only=False)
+    counts = store.task_counts(study_id)
+    try:
+        hv, ref = store.hypervolume(study_id)
+    except Exception:  # noqa: BLE001
+        hv, ref = math.nan, []
+    e = html.escape
+    parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>vtvl study {study_id}: {e(row['name'])}"
+             f"</title><style>{CSS}</style></head><body>",
+             f"<h1>Study {study_id}: {e(row['name'])}</h1>",
+             "<table><tbody>"
+             + "".join(f"<tr><th>{k}</th><td class='k'>{v}</td></tr>" for k, v in [
+                 ("state", e(public_state(row))), ("owner", e(str(row.get("owner")))),
+                 ("objectives", e(", ".join(names))),
+                 ("tasks", e(", ".join(f"{k} {v}" for k, v in counts.items()))),
+                 ("evaluations stored", store.count_evaluations(study_id)),
+                 ("non-dominated points", len(front)),
+                 ("hypervolume", f"{_fmt(hv)} (reference {', '.join(_fmt(r) for r in ref)})"),
+                 ("algorithm", e(spec.get("optimizer", {}).get("algorithm", "LD_SLSQP"))),
+                 ("evaluator", e(spec.get("evaluator", DEFAULT_EVALUATOR))),
+                 ("code version", e(row["code_version"])),
+                 ("generated", time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()))])
+             + "</tbody></table>"]
+
+    # chosen designs
+    parts.append("<h2>Chosen designs (non-dominated points)</h2>")
+    if front:
+        dkeys = list(dict.fromkeys(k for p in front for k in p["design"]))
+        keys = {t["task_id"]: t["task_key"] for t in tasks}
+        parts.append("<table id='pareto-points'><thead><tr><th>task</th><th>task key</th>"
+                     + "".join(f"<th>{e(m)}</th>" for m in names) + "".join(f"<th>{e(k)}</th>" for k in dkeys)
+                     + "</tr></thead><tbody>")
+        for p in front:
+            parts.append(f"<tr id='point-{p['task_id']}' data-task-id='{p['task_id']}'><td>task {p['task_id']}</td>"
+                         f"<td class='k'>{e(keys.get(p['task_id'], ''))}</td>"
+                         + "".join(f"<td data-objective='{e(m)}'>{_fmt(p['objectives'].get(m))}</td>" for m in names)
+                         + "".join(f"<td>{_fmt(p['design'].get(k))}</td>" for k in dkeys) + "</tr>")
+        parts.append("</tbody></table>")
+        try:
+            sel = select_point(store, study_id)
+            parts.append(f"<p>Selected by the study's select weights: <b>task {sel['task_id']}</b> ("
+                         + ", ".join(f"{e(k)} = {_fmt(v)}" for k, v in sel["design"].items()) + ").</p>")
+        except ValueError:
+            pass
+    else:
+        parts.append("<p class='note'>No feasible point yet.</p>")
+
+    # Pareto pairs
+    parts.append("<h2>Pareto front, pairs of objectives</h2>")
+    if every:
+        for title, src in _pareto_figures(names, every):
+            parts.append(f"<figure><img alt='Pareto front {e(title)}' src='{src}'><figcaption>{e(title)}"
+                         "</figcaption></figure>")
+    else:
+        parts.append("<p class='note'>No point yet.</p>")
+
+    # convergence
+    parts.append("<h2>Convergence</h2>")
+    conv = _convergence_figure(tasks)
+    parts.append(f"<img alt='convergence' src='{conv}'>" if conv else "<p class='note'>No task has finished.</p>")
+    parts.append("<table><thead><tr><th>task</th><th>task key</th><th>state</th><th>attempts</th><th>requests</th>"
+                 "<th>evaluations</th><th>result</th><th>error</th></tr></thead><tbody>")
+    for t in tasks:
+        r = t.get("result") or {}
+        opt = r.get("optimizer") or {}
+        parts.append(f"<tr><td>{t['task_id']}</td><td class='k'>{e(t['task_key'])}</td><td>{e(t['state'])}</td>"
+                     f"<td>{t['attempts']}</td><td>{_fmt(opt.get('requests', ''))}</td>"
+                     f"<td>{_fmt(r.get('evaluations', ''))}</td><td class='k'>{e(str(opt.get('result', '')))}</td>"
+                     f"<td class='k'>{e(t.get('error') or '')}</td></tr>")
+    parts.append("</tbody></table>")
+
+    # trajectories of the best point per objective
+    parts.append("<h2>Trajectories: best point per objective</h2>")
+    evaluator = spec.get("evaluator", DEFAULT_EVALUATOR)
+    if not front:
+        parts.append("<p class='note'>No feasible point yet.</p>")
+    elif evaluator != DEFAULT_EVALUATOR:
+        parts.append(f"<p class='note'>The evaluator {e(evaluator)} is analytic: its designs are not flown, so there "
+                     "is no trajectory.</p>")
+    elif not trajectories:
+        parts.append("<p class='note'>Trajectory figures are switched off in this service's configuration.</p>")
+    else:
+        rs = load_study(spec)
+        seed = rs.study.monte_carlo_seeds[0]
+        flown: dict[int, str] = {}
+        for m in names:
+            best = min(front, key=lambda p: (p["objectives"][m], p["task_id"]))
+            tid = best["task_id"]
+            if tid not in flown:
+                try:
+                    flown[tid] = _trajectory(rs, best, seed, f"task {tid}: best {m} (seed {seed})")
+                except Exception as ex:  # noqa: BLE001 - the report still comes out
+                    flown[tid] = ""
+                    parts.append(f"<p class='note'>task {tid}: the flight failed: {e(str(ex))}</p>")
+            if flown[tid]:
+                parts.append(f"<figure><img alt='trajectory of task {tid}' src='{flown[tid]}'><figcaption>best "
+                             f"{e(m)} = {_fmt(best['objectives'][m])}: task {tid}, seed {seed}</figcaption></figure>")
+    parts.append("</body></html>")
+    return "\n".join(parts)
