@@ -141,9 +141,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     from vtvl._core import InputError
     args = build_parser().parse_args(argv)
+    from vtvl.study.client import ClientError
     try:
         return args.func(args)
-    except InputError as e:
+    except (InputError, ClientError) as e:
         print(f"vtvl: error: {e}", file=sys.stderr)
         return 2
 

@@ -119,4 +119,6 @@ class Health(BaseModel):
     local_mode: bool
     lcm: Optional[str]
     lcm_live: bool
+    sse_clients: int = Field(description="open event streams")
+    lcm_messages: int = Field(description="progress messages received on LCM since start")
     tasks: TaskCounts

@@ -3,7 +3,12 @@
     vtvl study run STUDY.json --db FILE [--dask ADDR] [--workers N] [--task ID]
     vtvl study pareto --db FILE STUDY_ID [--csv F | --parquet F] [--all]
     vtvl study export --db FILE STUDY_ID [--controller F] [--vehicle F]
-    vtvl study status --db FILE
+    vtvl study status [ID] (--db FILE | --url URL [--token T])
+    vtvl study submit STUDY.json --url URL [--token T]
+    vtvl study watch ID --url URL [--token T]
+    vtvl study report ID -o FILE --url URL [--token T]
+
+(submit, watch, report and status --url talk to a service: vtvl.study.client)
 
 Wired into `vtvl` by ``vtvl.study.cli.register(subparsers)``; also runs as
 ``python -m vtvl.study ...``.
@@ -13,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -136,6 +142,16 @@ def cmd_export(args) -> int:
 
 
 def cmd_status(args) -> int:
+    from vtvl.study import client
+    if args.url or (not args.db and os.environ.get("VTVL_URL")):
+        try:
+            return client.cmd_status_remote(args)
+        except client.ClientError as e:
+            print(f"vtvl: error: {e}", file=sys.stderr)
+            return 2
+    if not args.db:
+        print("vtvl: error: give --db FILE (a local store) or --url URL (a service)", file=sys.stderr)
+        return 2
     from vtvl.study.store import Store
     for s in Store(args.db).list_studies():
         print(f"  {s['study_id']:>4}  {s['name']:<32} {s['state']:<9} {s['complete']}/{s['tasks']} tasks")
@@ -173,9 +189,13 @@ def register(subparsers) -> argparse.ArgumentParser:
     exp.add_argument("--vehicle", default=None, help="vehicle JSON to write")
     exp.set_defaults(func=cmd_export)
 
-    stat = sub.add_parser("status", help="the studies of a store")
-    stat.add_argument("--db", required=True)
+    stat = sub.add_parser("status", help="the studies of a store, or of a service (--url)")
+    stat.add_argument("study_id", type=int, nargs="?", default=None, help="one study (with --url)")
+    stat.add_argument("--db", default=None, help="a local SQLite store")
+    from vtvl.study import client
+    client.add_connection(stat)
     stat.set_defaults(func=cmd_status)
+    client.register(sub)
     return st
 
 

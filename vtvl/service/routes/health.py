@@ -15,5 +15,7 @@ def health(request: Request) -> Health:
     counts = dict(store._conn().execute("SELECT state, COUNT(*) FROM tasks GROUP BY state").fetchall())
     return Health(status="ok", version=vtvl.__version__, schema_version=store.schema_version,
                   local_mode=cfg.local_mode, lcm=cfg.lcm_url, lcm_live=request.app.state.relay.live,
+                  sse_clients=sum(len(q) for q in request.app.state.relay.queues.values()),
+                  lcm_messages=request.app.state.relay.subscriber.received if request.app.state.relay.subscriber else 0,
                   tasks=TaskCounts(**{k: int(counts.get(k, 0)) for k in ("pending", "running", "complete",
                                                                               "failed")}))

@@ -1,0 +1,221 @@
+"""End-to-end cases run by test_e2e.py inside `unshare -n` (only loopback exists; LCM multicast on it).
+
+Real uvicorn, real worker processes (`vtvl worker`), real LCM, real SQLite file; the
+clients are plain HTTP over loopback.
+"""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import threading
+from html.parser import HTMLParser
+from pathlib import Path
+
+import httpx
+import pandas as pd
+import pytest
+
+HERE = Path(__file__).resolve().parent
+sys.path[:0] = [str(HERE), str(HERE.parent / "service")]
+
+from e2e_helpers import LCM_URL, PYTHON, REPO, Cluster, wait_for  # noqa: E402
+from service_helpers import run_worker_inline, study  # noqa: E402
+
+from vtvl.study.client import iter_events  # noqa: E402
+from vtvl.study.store import Store  # noqa: E402
+
+SLOW = {"VTVL_STUDY_ANALYTIC_SLEEP_S": "0.02"}
+
+
+@pytest.fixture(scope="module", autouse=True)
+def only_loopback():
+    assert os.environ.get("VTVL_E2E_NETNS") == "1", "run through tests/e2e/test_e2e.py (unshare -n)"
+    links = subprocess.run(["ip", "-o", "link"], capture_output=True, text=True, check=True).stdout.splitlines()
+    assert len(links) == 1 and ": lo:" in links[0], links  # nothing but loopback in this namespace
+    routes = subprocess.run(["ip", "route", "show", "table", "all"], capture_output=True, text=True).stdout
+    assert "224.0.0.0/4 dev lo" in routes
+
+
+@pytest.fixture
+def cluster(tmp_path):
+    c = Cluster(tmp_path)
+    yield c
+    c.close()
+
+
+def db_state(db: str, sid: int) -> dict:
+    s = Store(db)
+    c = s._conn()
+    tasks = s.tasks(sid)
+    n, distinct = c.execute("SELECT COUNT(*), COUNT(DISTINCT eval_key) FROM evaluations").fetchone()
+    keys = {r[0] for r in c.execute("SELECT eval_key FROM evaluations")}
+    front = sorted((t["task_key"], tuple(sorted(p["objectives"].items())))
+                   for p in s.pareto_points(sid) for t in tasks if t["task_id"] == p["task_id"])
+    out = {"tasks": tasks, "evaluations": n, "distinct": distinct, "keys": keys, "front": front,
+           "events": [e["event_id"] for e in s.events(sid, 0, 100000)]}
+    s.close()
+    return out
+
+
+def reference(tmp_path: Path, doc: dict) -> dict:
+    """The same study, uninterrupted, in a database of its own (in this process)."""
+    from vtvl.study.runner import create_study
+    db = str(tmp_path / "reference.db")
+    sid, _ = create_study(Store(db), doc)
+    run_worker_inline(db)
+    return db_state(db, sid)
+
+
+class _Report(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.rows: set[int] = set()
+        self.text: list[str] = []
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if tag == "tr" and "data-task-id" in a:
+            self.rows.add(int(a["data-task-id"]))
+
+    def handle_data(self, data):
+        self.text.append(data)
+
+
+def test_submit_follow_sse_download_csv_and_report(cluster, tmp_path):
+    log = tmp_path / "progress.lcmlog"
+    logger = subprocess.Popen(["lcm-logger", f"--lcm-url={LCM_URL}", "-c", "VTVL_STUDY_.*", "-f", str(log)],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        cluster.start_service()
+        assert httpx.get(f"{cluster.url}/v1/health").json()["lcm_live"] is True
+        r = httpx.post(f"{cluster.url}/v1/studies", json=study(divisions=3))
+        assert r.status_code == 201
+        sid = r.json()["id"]
+        events = []
+        reader = threading.Thread(target=lambda: events.extend(iter_events(cluster.url, sid)), daemon=True)
+        reader.start()
+        wait_for(lambda: httpx.get(f"{cluster.url}/v1/health").json()["sse_clients"] == 1,
+                 what="the SSE client")  # subscribed before the workers start
+        workers = [cluster.start_worker(f"w{i}", SLOW) for i in range(2)]
+        reader.join(300)
+        assert not reader.is_alive()
+    finally:
+        logger.send_signal(2)
+        logger.wait(10)
+
+    ids = [e["id"] for e in events]
+    assert ids == sorted(set(ids)), "SSE ids strictly increasing, none twice"
+    st = db_state(cluster.db, sid)
+    assert ids == st["events"], "every stored event reached the client, in order"
+    assert events[-1]["event"] == "study_done" and events[-1]["data"]["state"] == "complete"
+    relayed = [e for e in events if isinstance(e["data"], dict) and e["data"].get("published_utime")]
+    assert relayed, "progress came live from the workers over LCM"
+    assert {e["data"]["task_id"] for e in events if e["event"] == "task_done"} == {t["task_id"] for t in st["tasks"]}
+    assert all(t["state"] == "complete" for t in st["tasks"])
+    owners = {e["data"]["owner"] for e in events if e["event"] == "task_start"}
+    assert owners <= {"w0", "w1"}
+
+    # lcm-logger saw the same messages the workers published
+    import lcm
+    from vtvl.progress_lcm import decode_event
+    logged = [decode_event(ev.data) for ev in lcm.EventLog(str(log), "r") if ev.channel == f"VTVL_STUDY_{sid}"]
+    assert logged, "lcm-logger recorded the study's channel"
+    logged_ids = {e["event_id"] for e in logged}
+    assert {e["id"] for e in relayed} <= logged_ids <= set(st["events"])
+
+    # the Pareto CSV and the report over HTTP
+    csv = httpx.get(f"{cluster.url}/v1/studies/{sid}/pareto.csv")
+    assert csv.status_code == 200
+    import io
+    df = pd.read_csv(io.StringIO(csv.text))
+    points = json.loads(httpx.get(f"{cluster.url}/v1/studies/{sid}/pareto.json").text)["points"]
+    assert sorted(df.task_id) == sorted(p["task_id"] for p in points) and len(points) >= 2
+    out = tmp_path / "report.html"
+    cli = subprocess.run([PYTHON, "-m", "vtvl.cli", "study", "report", str(sid), "-o", str(out), "--url",
+                          cluster.url], cwd=REPO, capture_output=True, text=True)
+    assert cli.returncode == 0, cli.stderr
+    rep = _Report()
+    rep.feed(out.read_text())
+    assert rep.rows == {p["task_id"] for p in points}
+    text = " ".join(rep.text)
+    for p in points:
+        assert f"task {p['task_id']}" in text
+    status = subprocess.run([PYTHON, "-m", "vtvl.cli", "study", "status", str(sid), "--url", cluster.url],
+                            cwd=REPO, capture_output=True, text=True)
+    assert status.returncode == 0 and "complete" in status.stdout
+    watch = subprocess.run([PYTHON, "-m", "vtvl.cli", "study", "watch", str(sid), "--url", cluster.url],
+                           cwd=REPO, capture_output=True, text=True)
+    assert watch.returncode == 0 and "4/4 tasks" in watch.stderr
+    for w in workers:
+        assert w.term() == 0
+
+
+def test_kill9_workers_mid_study_and_right_after_a_claim(cluster, tmp_path):
+    doc = study("kill-9", divisions=5)
+    ref = reference(tmp_path, doc)
+    cluster.start_service()
+    sid = httpx.post(f"{cluster.url}/v1/studies", json=doc).json()["id"]
+
+    # a worker that claims and is killed before its first heartbeat and before any evaluation
+    early = cluster.start_worker("early", {**SLOW, "VTVL_WORKER_PAUSE_AFTER_CLAIM_S": "600"})
+    wait_for(lambda: "claimed task" in early.text(), what="the early claim")
+    early.kill9()
+    s = Store(cluster.db)
+    claimed = [t for t in s.tasks(sid) if t["lease_owner"] == "early"]
+    assert len(claimed) == 1 and claimed[0]["state"] == "running" and claimed[0]["heartbeat_at"] is not None
+    early_task = claimed[0]["task_id"]
+
+    a = cluster.start_worker("a", SLOW)
+    b = cluster.start_worker("b", SLOW)
+    # kill -9 `a` mid-task: once it has stored evaluations of the task it holds
+    def a_mid_task():
+        held = [t for t in s.tasks(sid) if t["lease_owner"] == "a" and t["state"] == "running"]
+        if not held:
+            return None
+        n = s._conn().execute("SELECT COUNT(*) FROM evaluations WHERE task_id = ?", (held[0]["task_id"],)).fetchone()[0]
+        return held[0]["task_id"] if n >= 10 else None
+    a_task = wait_for(a_mid_task, what="worker a mid-task")
+    a.kill9()
+    c = cluster.start_worker("c", SLOW)
+
+    events = list(iter_events(cluster.url, sid))
+    assert events[-1]["event"] == "study_done" and events[-1]["data"]["state"] == "complete"
+    st = db_state(cluster.db, sid)
+    assert all(t["state"] == "complete" for t in st["tasks"]), "no task stranded"
+    by_id = {t["task_id"]: t for t in st["tasks"]}
+    assert by_id[early_task]["attempts"] >= 2 and by_id[early_task]["lease_owner"] is None
+    assert by_id[a_task]["attempts"] >= 2
+    # nothing lost, nothing twice: the evaluations of an uninterrupted run, each once
+    assert st["evaluations"] == st["distinct"] == ref["evaluations"]
+    assert st["keys"] == ref["keys"]
+    assert st["front"] == ref["front"], "the same Pareto set as the uninterrupted run"
+    for w in (b, c):
+        assert w.term() == 0
+
+
+def test_restart_the_service_mid_study(cluster, tmp_path):
+    doc = study("restart", divisions=5)
+    cluster.start_service()
+    sid = httpx.post(f"{cluster.url}/v1/studies", json=doc).json()["id"]
+    got, reconnects = [], []
+    reader = threading.Thread(target=lambda: got.extend(
+        ev for ev in iter_events(cluster.url, sid, on_reconnect=reconnects.append)), daemon=True)
+    workers = [cluster.start_worker(f"w{i}", SLOW) for i in range(2)]
+    reader.start()
+    s = Store(cluster.db)
+    wait_for(lambda: sum(1 for e in s.events(sid, 0, 10000) if e["kind"] == "task_done") >= 1,
+             what="a first task done")
+    cluster.service.kill9()
+    wait_for(lambda: reconnects, what="the client noticing")
+    cluster.start_service()
+    reader.join(300)
+    assert not reader.is_alive()
+    st = db_state(cluster.db, sid)
+    ids = [e["id"] for e in got]
+    assert ids == st["events"], "after the restart the client got exactly what it missed, once"
+    assert got[-1]["event"] == "study_done" and all(t["state"] == "complete" for t in st["tasks"])
+    assert httpx.get(f"{cluster.url}/v1/studies/{sid}").json()["state"] == "complete"
+    for w in workers:
+        assert w.term() == 0
