@@ -228,7 +228,8 @@ async def study_events(request: Request, study_id: StudyId, who: CurrentPrincipa
         try:
             yield b"retry: 1000\n\n"
             keepalive_at = time.monotonic() + cfg.sse_keepalive_s
-            while True:
+            end_at = time.monotonic() + cfg.sse_max_stream_s
+            while time.monotonic() < end_at:
                 row = await run_in_threadpool(store.get_study, study_id)
                 finished = public_state(row) in TERMINAL
                 while True:  # catch up from the store
