@@ -347,6 +347,11 @@ class Store:
             "SELECT COUNT(*) FROM studies WHERE owner IS ? AND state IN ('pending', 'running') "
             "AND cancelled_at IS NULL", (owner,)).fetchone()[0]
 
+    def queue_counts(self) -> dict:
+        """Tasks of the whole store by state."""
+        counts = dict(self._conn().execute("SELECT state, COUNT(*) FROM tasks GROUP BY state").fetchall())
+        return {k: int(counts.get(k, 0)) for k in TASK_STATES}
+
     def task_counts(self, study_id: int) -> dict:
         counts = dict(self._conn().execute("SELECT state, COUNT(*) FROM tasks WHERE study_id = ? GROUP BY state",
                                            (int(study_id),)).fetchall())

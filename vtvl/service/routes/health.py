@@ -11,11 +11,9 @@ router = APIRouter(prefix="/v1", tags=["health"])
 @router.get("/health", response_model=Health)
 def health(request: Request) -> Health:
     import vtvl
-    store, cfg = request.app.state.store, request.app.state.config
-    counts = dict(store._conn().execute("SELECT state, COUNT(*) FROM tasks GROUP BY state").fetchall())
+    store, cfg, relay = request.app.state.store, request.app.state.config, request.app.state.relay
     return Health(status="ok", version=vtvl.__version__, schema_version=store.schema_version,
-                  local_mode=cfg.local_mode, lcm=cfg.lcm_url, lcm_live=request.app.state.relay.live,
-                  sse_clients=sum(len(q) for q in request.app.state.relay.queues.values()),
-                  lcm_messages=request.app.state.relay.subscriber.received if request.app.state.relay.subscriber else 0,
-                  tasks=TaskCounts(**{k: int(counts.get(k, 0)) for k in ("pending", "running", "complete",
-                                                                              "failed")}))
+                  local_mode=cfg.local_mode, lcm=cfg.lcm_url, lcm_live=relay.live,
+                  sse_clients=sum(len(q) for q in relay.queues.values()),
+                  lcm_messages=relay.subscriber.received if relay.subscriber else 0,
+                  tasks=TaskCounts(**store.queue_counts()))
