@@ -3,6 +3,7 @@
     vtvl vehicle show [FILE] [--json] [--fuel KG]   mass properties and hover trim
     vtvl simulate --scenario II [--seeds N] [--out DIR]   closed-loop flights, metrics, figures
     vtvl demo [--out DIR]                           the main job on the shipped defaults
+    vtvl paper-table [--seeds 20] [--out DIR]       the paper's scenarios over N seeds beside Table 4
 """
 from __future__ import annotations
 
@@ -120,12 +121,13 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     sim.set_defaults(func=cmd_simulate)
 
-    from vtvl import regress
+    from vtvl import paper_table, regress
     from vtvl.study.cli import register as register_study
     from vtvl.worker import register as register_worker
     from vtvl.service.cli import register as register_serve
     from vtvl.validation.cli import register as register_validation
     regress.register(sub)
+    paper_table.register(sub)
     register_study(sub)
     register_worker(sub)
     register_serve(sub)
