@@ -88,7 +88,7 @@ def register(subparsers) -> None:
     s.add_argument("--out", required=True, help="NAME: writes NAME.csv (or .parquet) and NAME.json")
     s.add_argument("--vehicle", default=None, help="model vehicle file (default: jobs/paper/vehicle.json)")
     s.add_argument("--duration", type=float, default=None, help="seconds (default: 20 for benches, the scenario's for flights)")
-    s.add_argument("--controller", default="pid", help="scenario label whose controller flies (flight; default pid)")
+    s.add_argument("--controller", default="I", help="scenario label whose controller flies (flight; default I: the NMPC)")
     s.add_argument("--estimator", default="truth", choices=["truth", "ekf"])
     s.add_argument("--profile", default="paper", choices=["paper", "fast", "low"],
                    help="flight reference: paper (Table 3), fast (lateral moves), low (hops near the ground)")

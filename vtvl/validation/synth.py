@@ -4,7 +4,7 @@
                   command profile of steps, reversals and sweeps on each axis
     thrust_bench  one engine's load cell under throttle steps and ramps
     flight        a closed-loop flight (the controller of a scenario label,
-                  `pid` by default) with the effects in the plant; no wind
+                  `I` by default: the NMPC) with the effects in the plant; no wind
                   and no Monte Carlo CG offset unless asked for
 
 The log's sidecar names the model vehicle (without the hidden effects); the
@@ -133,7 +133,7 @@ def _vehicle_doc(vehicle) -> dict:
 
 
 def synth_frame(kind: str, hidden: dict, seed: int = 0, vehicle=None, duration_s: float | None = None,
-                controller: str = "pid", estimator: str = "truth", profile: str = "paper",
+                controller: str = "I", estimator: str = "truth", profile: str = "paper",
                 wind: bool = False, post=None) -> tuple[pd.DataFrame, dict]:
     """(samples in the kind's columns, sidecar extras) of a synthetic log."""
     import vtvl
@@ -170,7 +170,7 @@ def synth_frame(kind: str, hidden: dict, seed: int = 0, vehicle=None, duration_s
 
 
 def synth_log(kind: str, out: str | Path, hidden: dict | None = None, seed: int = 0, vehicle=None,
-              duration_s: float | None = None, controller: str = "pid", estimator: str = "truth",
+              duration_s: float | None = None, controller: str = "I", estimator: str = "truth",
               profile: str = "paper", wind: bool = False, fmt: str = "csv", post=None) -> tuple[Path, Path]:
     """Write OUT.csv (or .parquet) + OUT.json: a log of `kind` with the `hidden` effects in the plant."""
     from vtvl.files import default_path
