@@ -161,6 +161,88 @@ TEST(NmpcPrediction, SensitivityMatchesFiniteDifferences) {
   }
 }
 
+// The hand-written block Jacobians of the drag-free prediction model against
+// the forward-mode AD Jacobians of VehicleModel::jacobians, at random states
+// (attitudes anywhere, gimbal and throttle off trim) and with disturbances.
+TEST(NmpcPrediction, AnalyticJacobianMatchesAutoDiff) {
+  Paper p;
+  nmpc::Prediction pred;
+  pred.model = &p.model;
+  pred.mp = p.model.mass_properties(0.5 * p.vehicle.fuel_initial_kg);
+  pred.env.force_disturbance_ned_N = Vec3(3, -2, 5);
+  pred.env.moment_disturbance_body_Nm = Vec3(0.5, -0.2, 0.1);
+  std::mt19937 gen(11);
+  std::uniform_real_distribution<double> U(-1.0, 1.0);
+  for (int trial = 0; trial < 50; ++trial) {
+    State x;
+    for (int i = 0; i < kNx; ++i) x(i) = U(gen);
+    x.segment<4>(ix::q) *= 1.0 + 0.05 * U(gen);  // not exactly unit: the model must not assume it
+    x.segment<3>(ix::gimbal) *= 0.3;
+    x(ix::throttle) = 0.7 + 0.3 * U(gen);
+    const Input u(0.1 * U(gen), 0.2 * U(gen), 0.2 * U(gen), 0.75 + 0.2 * U(gen));
+    State dx_ad, dx_an;
+    StateMatrix A_ad, A_an;
+    InputMatrix B_ad, B_an;
+    p.model.jacobians(x, u, pred.mp, pred.env, dx_ad, A_ad, B_ad);
+    pred.analytic_jacobians(x, u, dx_an, A_an, B_an);
+    // Entry by entry, relative to each entry's own size.
+    auto rel = [](const auto& ref, const auto& got) {
+      return ((ref - got).cwiseAbs().array() / (1.0 + ref.cwiseAbs().array())).maxCoeff();
+    };
+    EXPECT_LT(rel(dx_ad, dx_an), 1e-10) << trial;
+    EXPECT_LT(rel(A_ad, A_an), 1e-10) << trial;
+    EXPECT_LT(rel(B_ad, B_an), 1e-10) << trial;
+    EXPECT_GT((A_ad.cwiseAbs().block<3, 4>(ix::vel, ix::q).maxCoeff()), 1.0);  // the blocks compared are not trivially zero
+  }
+}
+
+// The structured RK4 chain against the dense chain over the AD Jacobians
+// (the former implementation, written out here as the oracle).
+TEST(NmpcPrediction, StructuredSensitivityMatchesDenseAdChain) {
+  Paper p;
+  nmpc::Prediction pred;
+  pred.model = &p.model;
+  pred.mp = p.model.mass_properties(p.vehicle.fuel_initial_kg);
+  pred.env.moment_disturbance_body_Nm = Vec3(0.3, 0.1, -0.2);
+  std::mt19937 gen(5);
+  for (int trial = 0; trial < 10; ++trial) {
+    const State x = random_near_hover(p.model, p.mass, gen);
+    Input u = hover_input(p.model, p.mass);
+    u.head<3>() << 0.01 * trial, -0.03, 0.05;
+    State xn;
+    nmpc::Sens S;
+    pred.simulate_with_sensitivity(x, u, xn, S);
+    const double h = pred.sample_time_s / pred.substeps;
+    State xs = x, k1, k2, k3, k4, xt;
+    StateMatrix A;
+    InputMatrix B;
+    nmpc::Sens R, d1, d2, d3, d4;
+    R.setZero();
+    R.leftCols<kNx>().setIdentity();
+    for (int s = 0; s < pred.substeps; ++s) {
+      p.model.jacobians(xs, u, pred.mp, pred.env, k1, A, B);
+      d1 = A * R;
+      d1.rightCols<kNu>() += B;
+      xt = xs + 0.5 * h * k1;
+      p.model.jacobians(xt, u, pred.mp, pred.env, k2, A, B);
+      d2 = A * (R + 0.5 * h * d1);
+      d2.rightCols<kNu>() += B;
+      xt = xs + 0.5 * h * k2;
+      p.model.jacobians(xt, u, pred.mp, pred.env, k3, A, B);
+      d3 = A * (R + 0.5 * h * d2);
+      d3.rightCols<kNu>() += B;
+      xt = xs + h * k3;
+      p.model.jacobians(xt, u, pred.mp, pred.env, k4, A, B);
+      d4 = A * (R + h * d3);
+      d4.rightCols<kNu>() += B;
+      xs += (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+      R += (h / 6.0) * (d1 + 2.0 * d2 + 2.0 * d3 + d4);
+    }
+    EXPECT_LT((xs - xn).cwiseAbs().maxCoeff(), 1e-12) << trial;
+    EXPECT_LT(((R - S).cwiseAbs().array() / (1.0 + R.cwiseAbs().array())).maxCoeff(), 1e-10) << trial;
+  }
+}
+
 TEST(Nmpc, SettingsValidation) {
   Paper p;
   NmpcSettings s = p.settings();
