@@ -15,15 +15,15 @@ from vtvl import _core
 from vtvl.files import PathOrDict, read_json_source
 
 #: Settings that may be overridden on top of the controller file.
-OVERRIDES = ("method", "max_sqp_iterations", "tolerance", "max_solve_time_s", "rk4_substeps", "warm_start",
-             "velocity_reference", "qp_eps_abs")
+OVERRIDES = ("method", "qp_formulation", "max_sqp_iterations", "tolerance", "max_solve_time_s", "rk4_substeps",
+             "warm_start", "velocity_reference", "qp_eps_abs")
 
 
 class Nmpc:
     """The SQP NMPC over a vehicle, a controller and (optionally) a scenario file (paths or dicts).
 
-    Keyword overrides (see OVERRIDES): method="sqp"|"rti", max_sqp_iterations,
-    tolerance, max_solve_time_s, rk4_substeps, warm_start,
+    Keyword overrides (see OVERRIDES): method="sqp"|"rti", qp_formulation="condensed"|"sparse",
+    max_sqp_iterations, tolerance, max_solve_time_s, rk4_substeps, warm_start,
     velocity_reference="reference"|"zero", qp_eps_abs.
     """
 

@@ -40,6 +40,11 @@ struct PyNmpc {
         if (m == "sqp") settings.method = NmpcMethod::sqp;
         else if (m == "rti") settings.method = NmpcMethod::rti;
         else throw InputError("<nmpc settings>", "method", "must be \"sqp\" or \"rti\"");
+      } else if (k == "qp_formulation") {
+        const std::string f = nb::cast<std::string>(value);
+        if (f == "condensed") settings.qp_formulation = NmpcQpFormulation::condensed;
+        else if (f == "sparse") settings.qp_formulation = NmpcQpFormulation::sparse;
+        else throw InputError("<nmpc settings>", "qp_formulation", "must be \"condensed\" or \"sparse\"");
       } else if (k == "max_sqp_iterations") {
         settings.max_sqp_iterations = nb::cast<int>(value);
       } else if (k == "tolerance") {

@@ -4,6 +4,7 @@
 #include "test_support.hpp"
 #include "vtvl/controller.hpp"
 #include "vtvl/errors.hpp"
+#include "vtvl/nmpc.hpp"
 #include "vtvl/scenario.hpp"
 
 using namespace vtvl;
@@ -81,4 +82,24 @@ TEST(Loaders, EffectsOverrideObjectParses) {
   EXPECT_NEAR((*v.effects.gimbal_backlash_half_width_rad)(1), 0.035, 1e-15);
   EXPECT_NEAR(*v.effects.thrust_scale, 0.93, 1e-15);
   EXPECT_FALSE(v.effects.throttle_delay_s.has_value());
+}
+
+TEST(Loaders, ControllerQpFormulationIsOptional) {
+  const nlohmann::json paper = vtvl_test::read_json(paper_file("controller.json"));
+  EXPECT_EQ(parse_controller_json(paper.dump()).nmpc.qp_formulation, "condensed");  // absent: the default
+  for (const char* f : {"condensed", "sparse"}) {
+    nlohmann::json j = paper;
+    j["nmpc"]["solver"]["qp_formulation"] = f;
+    const ControllerParams c = parse_controller_json(j.dump());
+    EXPECT_EQ(c.nmpc.qp_formulation, f);
+    EXPECT_EQ(std::string(to_string(nmpc_settings(c.nmpc).qp_formulation)), f);
+  }
+  nlohmann::json j = paper;
+  j["nmpc"]["solver"]["qp_formulation"] = "dense";
+  try {
+    parse_controller_json(j.dump());
+    FAIL() << "qp_formulation \"dense\" accepted";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.key_path(), "nmpc.solver.qp_formulation");
+  }
 }

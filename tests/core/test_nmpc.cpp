@@ -267,14 +267,21 @@ TEST(Nmpc, SettingsValidation) {
   EXPECT_THROW(n.setup(p.vehicle, s), InputError);
 }
 
-TEST(Nmpc, ConvergesToKktToleranceFromRandomStatesNearHover) {
+void converges_from_random_states(NmpcQpFormulation formulation) {
   Paper p;
   NmpcSettings s = p.settings();
   s.max_sqp_iterations = 30;
+  s.qp_formulation = formulation;
   const Reference ref = step_reference(Vec3(0.2, -0.3, -0.5));
   Nmpc nmpc;
   nmpc.setup(p.vehicle, s, &ref);
-  EXPECT_EQ(nmpc.dims().num_variables, (8 + 1) * kNx + 2 * kNu + 1);
+  if (formulation == NmpcQpFormulation::sparse) {
+    EXPECT_EQ(nmpc.dims().num_variables, (8 + 1) * kNx + 2 * kNu + 1);
+    EXPECT_EQ(nmpc.dims().num_constraints, (8 + 1) * kNx + 2 * (kNu + 3) + 8 * 11 + 1);
+  } else {
+    EXPECT_EQ(nmpc.dims().num_variables, 2 * kNu + 1);
+    EXPECT_EQ(nmpc.dims().num_constraints, 2 * (kNu + 3) + 8 * 11 + 1);
+  }
   std::mt19937 gen(2024);
   for (int trial = 0; trial < 20; ++trial) {
     nmpc.reset();
@@ -300,6 +307,81 @@ TEST(Nmpc, ConvergesToKktToleranceFromRandomStatesNearHover) {
     }
     EXPECT_LT((nmpc.solution().x.col(0) - x0).cwiseAbs().maxCoeff(), 1e-9);
   }
+}
+
+TEST(Nmpc, ConvergesToKktToleranceFromRandomStatesNearHover) {
+  EXPECT_EQ(NmpcSettings{}.qp_formulation, NmpcQpFormulation::condensed);  // the default
+  converges_from_random_states(NmpcQpFormulation::condensed);
+}
+TEST(Nmpc, ConvergesToKktToleranceFromRandomStatesNearHoverSparseQp) {
+  converges_from_random_states(NmpcQpFormulation::sparse);
+}
+
+// The condensed and the sparse QP formulation take the same steps: the same
+// SQP iterates up to the QP tolerance, so the same command, iteration counts
+// and NLP KKT residual (full SQP from random states, several block lists; RTI
+// along a closed loop, where every step starts from the previous multipliers).
+TEST(Nmpc, CondensedAndSparseQpGiveTheSameStep) {
+  Paper p;
+  const Reference ref = step_reference(Vec3(0.3, -0.6, -1.0));
+  std::mt19937 gen(99);
+  double du_max = 0;
+  for (const std::vector<int>& blocks : {std::vector<int>{4, 2}, std::vector<int>(8, 1), std::vector<int>{3}}) {
+    NmpcSettings s = p.settings();
+    s.control_horizon_blocks = blocks;
+    s.max_sqp_iterations = 30;
+    Nmpc nc, ns;
+    s.qp_formulation = NmpcQpFormulation::condensed;
+    nc.setup(p.vehicle, s, &ref);
+    s.qp_formulation = NmpcQpFormulation::sparse;
+    ns.setup(p.vehicle, s, &ref);
+    for (int trial = 0; trial < 5; ++trial) {
+      nc.reset();
+      ns.reset();
+      const State x0 = random_near_hover(p.model, p.mass, gen);
+      Input u_prev = hover_input(p.model, p.mass);
+      u_prev.head<3>() << deg2rad(0.5), -deg2rad(1), deg2rad(1);
+      Input uc, us;
+      const NmpcStatus st = ns.step(0.0, x0, u_prev, p.mass, us);
+      ASSERT_TRUE(is_optimized(st)) << to_string(st);
+      ASSERT_EQ(nc.step(0.0, x0, u_prev, p.mass, uc), st);  // solved, or the same cap of 30 iterations
+      du_max = std::max(du_max, (uc - us).cwiseAbs().maxCoeff());
+      EXPECT_LT((uc - us).cwiseAbs().maxCoeff(), 1e-8) << "trial " << trial;
+      EXPECT_EQ(nc.info().sqp_iterations, ns.info().sqp_iterations) << "trial " << trial;
+      EXPECT_NEAR(nc.info().kkt_residual, ns.info().kkt_residual, 1e-8) << "trial " << trial;
+      if (st == NmpcStatus::solved) {
+        EXPECT_LE(nc.info().kkt_residual, 1e-6);
+      }
+      EXPECT_NEAR(nc.info().cost, ns.info().cost, 1e-8 * (1 + ns.info().cost));
+      EXPECT_LT((nc.solution().x - ns.solution().x).cwiseAbs().maxCoeff(), 1e-7) << "trial " << trial;
+    }
+  }
+  // RTI along a closed loop on the prediction model, both fed the same state.
+  NmpcSettings s = p.settings();
+  s.method = NmpcMethod::rti;
+  Nmpc nc, ns;
+  s.qp_formulation = NmpcQpFormulation::condensed;
+  nc.setup(p.vehicle, s, &ref);
+  s.qp_formulation = NmpcQpFormulation::sparse;
+  ns.setup(p.vehicle, s, &ref);
+  nmpc::Prediction plant;
+  plant.model = &p.model;
+  plant.mp = p.model.mass_properties(p.model.fuel_for_mass(p.mass));
+  State x = p.model.hover_state(p.mass);
+  Input u = hover_input(p.model, p.mass);
+  for (int k = 0; k < 30; ++k) {
+    Input uc, us;
+    ASSERT_EQ(nc.step(0.1 * k, x, u, p.mass, uc), NmpcStatus::rti_step);
+    ASSERT_EQ(ns.step(0.1 * k, x, u, p.mass, us), NmpcStatus::rti_step);
+    du_max = std::max(du_max, (uc - us).cwiseAbs().maxCoeff());
+    EXPECT_LT((uc - us).cwiseAbs().maxCoeff(), 1e-8) << "step " << k;
+    EXPECT_NEAR(nc.info().kkt_residual, ns.info().kkt_residual, 1e-8 * (1 + ns.info().kkt_residual)) << "step " << k;
+    u = us;
+    State xn;
+    plant.simulate(x, u, xn);
+    x = xn;
+  }
+  std::printf("condensed vs sparse QP: largest difference of u_0 %.2e\n", du_max);
 }
 
 TEST(Nmpc, MoveBlocking) {
@@ -337,44 +419,47 @@ TEST(Nmpc, MoveBlocking) {
 
 TEST(Nmpc, StepDoesNotAllocate) {
   Paper p;
-  for (const NmpcMethod method : {NmpcMethod::sqp, NmpcMethod::rti}) {
-    NmpcSettings s = p.settings();
-    s.method = method;
-    const Reference ref = step_reference(Vec3(0, -1, -3));
-    Nmpc nmpc;
-    g_mallocs = 0;
-    g_count_mallocs = true;
-    nmpc.setup(p.vehicle, s, &ref);
-    g_count_mallocs = false;
-    EXPECT_GT(g_mallocs.load(), 0);  // the counter works: setup allocates
-    nmpc::Prediction pred;
-    pred.model = &p.model;
-    pred.mp = p.model.mass_properties(p.model.fuel_for_mass(p.mass));
-    State x = p.model.hover_state(p.mass);
-    Input u = hover_input(p.model, p.mass);
-    for (int k = 0; k < 6; ++k) {
+  for (const NmpcQpFormulation formulation : {NmpcQpFormulation::condensed, NmpcQpFormulation::sparse}) {
+    for (const NmpcMethod method : {NmpcMethod::sqp, NmpcMethod::rti}) {
+      NmpcSettings s = p.settings();
+      s.method = method;
+      s.qp_formulation = formulation;
+      const Reference ref = step_reference(Vec3(0, -1, -3));
+      Nmpc nmpc;
+      g_mallocs = 0;
+      g_count_mallocs = true;
+      nmpc.setup(p.vehicle, s, &ref);
+      g_count_mallocs = false;
+      EXPECT_GT(g_mallocs.load(), 0);  // the counter works: setup allocates
+      nmpc::Prediction pred;
+      pred.model = &p.model;
+      pred.mp = p.model.mass_properties(p.model.fuel_for_mass(p.mass));
+      State x = p.model.hover_state(p.mass);
+      Input u = hover_input(p.model, p.mass);
+      for (int k = 0; k < 6; ++k) {
+        Input un;
+        g_mallocs = 0;
+        g_count_mallocs = true;
+        nmpc.step(0.1 * k, x, u, p.mass, un);
+        if (method == NmpcMethod::rti) nmpc.prepare(0.1 * (k + 1), p.mass);
+        g_count_mallocs = false;
+        EXPECT_EQ(g_mallocs.load(), 0) << to_string(method) << " " << to_string(formulation) << " step " << k;
+        EXPECT_TRUE(is_optimized(nmpc.info().status));
+        u = un;
+        State xn;
+        pred.simulate(x, u, xn);
+        x = xn;
+      }
+      // The failure path allocates nothing either.
+      State bad = x;
+      bad(ix::vel) = NAN;
       Input un;
       g_mallocs = 0;
       g_count_mallocs = true;
-      nmpc.step(0.1 * k, x, u, p.mass, un);
-      if (method == NmpcMethod::rti) nmpc.prepare(0.1 * (k + 1), p.mass);
+      nmpc.step(1.0, bad, u, p.mass, un);
       g_count_mallocs = false;
-      EXPECT_EQ(g_mallocs.load(), 0) << to_string(method) << " step " << k;
-      EXPECT_TRUE(is_optimized(nmpc.info().status));
-      u = un;
-      State xn;
-      pred.simulate(x, u, xn);
-      x = xn;
+      EXPECT_EQ(g_mallocs.load(), 0);
     }
-    // The failure path allocates nothing either.
-    State bad = x;
-    bad(ix::vel) = NAN;
-    Input un;
-    g_mallocs = 0;
-    g_count_mallocs = true;
-    nmpc.step(1.0, bad, u, p.mass, un);
-    g_count_mallocs = false;
-    EXPECT_EQ(g_mallocs.load(), 0);
   }
 }
 

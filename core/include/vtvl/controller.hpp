@@ -35,6 +35,7 @@ struct NmpcConfig {
   double prediction_gravity_m_s2 = kStandardGravity;  // [m/s^2]
   int rk4_substeps = 4;                       // per sample
   std::string solver_method = "sqp";          // "sqp" | "rti"
+  std::string qp_formulation = "condensed";   // "condensed" | "sparse" (optional key solver.qp_formulation)
   int max_sqp_iterations = 10;
   double tolerance = 1e-6;                    // KKT residual
   bool warm_start = true;

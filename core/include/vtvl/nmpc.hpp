@@ -74,6 +74,13 @@ enum class NmpcMethod {
 };
 const char* to_string(NmpcMethod m);
 
+// How each SQP iteration's QP is posed to the QpSolver (same solution either way).
+enum class NmpcQpFormulation {
+  condensed,  // states eliminated through the linearised shooting equations: blocked inputs + slack only
+  sparse,     // the multiple-shooting QP over all states, blocked inputs and the slack
+};
+const char* to_string(NmpcQpFormulation f);
+
 enum class NmpcVelocityReference {
   reference,  // v_r = d p_r / dt of the scenario reference
   zero,       // v_r = 0
@@ -95,6 +102,7 @@ struct NmpcSettings {
   double prediction_gravity_m_s2 = kStandardGravity;  // flat-Earth gravity of the prediction model [m/s^2]
   int rk4_substeps = 4;                             // RK4 substeps per sample [-]
   NmpcMethod method = NmpcMethod::sqp;              // full SQP or RTI
+  NmpcQpFormulation qp_formulation = NmpcQpFormulation::condensed;  // QP posed condensed or sparse
   int max_sqp_iterations = 10;                      // SQP iteration cap per step [-]
   double tolerance = 1e-6;                          // KKT residual for convergence (inf-norm)
   bool warm_start = true;                           // shift the last plan (else cold start from hover trim)
@@ -122,8 +130,10 @@ struct NmpcDims {
   int ny = kNy;             // tracked outputs per stage
   int horizon = 0;          // N
   int blocks = 0;           // free input moves (move-blocking blocks)
-  int num_variables = 0;    // QP variables: (N+1) nx + blocks nu + 1 slack
-  int num_constraints = 0;  // QP rows: initial value, shooting, input, rate, soft-output, slack
+  // Of the QP given to the QpSolver (qp_formulation):
+  int num_variables = 0;    // sparse: (N+1) nx + blocks nu + 1 slack; condensed: blocks nu + 1
+  int num_constraints = 0;  // sparse: initial value, shooting, input, rate, soft-output, slack rows;
+                            // condensed: input, rate, soft-output, slack rows
   int a_nonzeros = 0;       // structural nonzeros of the constraint matrix
   int p_nonzeros = 0;       // nonzeros of the upper triangle of the Hessian
 };

@@ -70,15 +70,15 @@ void Nmpc::Impl::initial_guess(bool use_plan) {
 
 void Nmpc::Impl::linearise() {
   State xn;
-  nmpc::Sens S;
   for (int k = 0; k < lay.N; ++k) {
-    pred.simulate_with_sensitivity(X.col(k), U.col(lay.block_of[k]), xn, S);
+    pred.simulate_with_sensitivity(X.col(k), U.col(lay.block_of[k]), xn, S[k]);
     D.col(k) = xn - X.col(k + 1);
-    lay.set_sensitivity(k, S);
+    lay.set_sensitivity(k, S[k]);
     const int r0 = lay.row_dyn + k * kNx;
     l.segment<kNx>(r0) = -D.col(k);
     u.segment<kNx>(r0) = -D.col(k);
   }
+  if (condensed()) cond.condense_matrices(lay, S);  // depends on the sensitivities only (RTI: preparation)
 }
 
 void Nmpc::Impl::build_vectors() {

@@ -32,6 +32,14 @@ const char* to_string(NmpcMethod m) {
   return "unknown";
 }
 
+const char* to_string(NmpcQpFormulation f) {
+  switch (f) {
+    case NmpcQpFormulation::condensed: return "condensed";
+    case NmpcQpFormulation::sparse: return "sparse";
+  }
+  return "unknown";
+}
+
 const char* to_string(NmpcStatus s) {
   switch (s) {
     case NmpcStatus::solved: return "solved";
@@ -151,6 +159,13 @@ NmpcSettings nmpc_settings(const NmpcConfig& c) {
     s.method = NmpcMethod::rti;
   } else {
     bad("solver.method", "must be \"sqp\" or \"rti\"");
+  }
+  if (c.qp_formulation == "condensed") {
+    s.qp_formulation = NmpcQpFormulation::condensed;
+  } else if (c.qp_formulation == "sparse") {
+    s.qp_formulation = NmpcQpFormulation::sparse;
+  } else {
+    bad("solver.qp_formulation", "must be \"condensed\" or \"sparse\"");
   }
   s.max_sqp_iterations = c.max_sqp_iterations;
   s.tolerance = c.tolerance;

@@ -22,6 +22,7 @@ void Nmpc::Impl::setup(const VehicleParams& vehicle, const NmpcSettings& setting
   default_mass_kg = model->mass_properties(vehicle.fuel_initial_kg).mass_kg;
   set_mass(default_mass_kg);
   lay.setup(s, pred);
+  if (condensed()) cond.setup(lay, s);
 
   umin << -s.gimbal_abs_max_rad, s.throttle_min;
   umax << s.gimbal_abs_max_rad, s.throttle_max;
@@ -39,6 +40,9 @@ void Nmpc::Impl::setup(const VehicleParams& vehicle, const NmpcSettings& setting
   Xplan.setZero(kNx, N + 1);
   Uplan.setZero(kNu, N);
   D.setZero(kNx, N);
+  S.assign(N, nmpc::Sens::Zero());
+  dz.setZero(n);
+  ys.setZero(m);
   y.setZero(m);
   yplan.setZero(m);
   q.setZero(n);
@@ -58,17 +62,24 @@ void Nmpc::Impl::setup(const VehicleParams& vehicle, const NmpcSettings& setting
   initial_guess(false);
   linearise();
   build_vectors();
-  qp.setup(lay.P, q, lay.A, l, u, s.qp);
+  if (condensed()) {
+    cond.condense_vectors(lay, S, D, q, l, u);
+    qp.setup(cond.P, cond.q, cond.A, cond.l, cond.u, s.qp);
+  } else {
+    qp.setup(lay.P, q, lay.A, l, u, s.qp);
+  }
 
   has_reference = ref != nullptr;
   if (ref) reference = *ref;
   dims = NmpcDims{};
   dims.horizon = N;
   dims.blocks = lay.nb;
-  dims.num_variables = n;
-  dims.num_constraints = m;
-  dims.a_nonzeros = static_cast<int>(lay.A.nonZeros());
-  dims.p_nonzeros = static_cast<int>(lay.P.nonZeros());
+  const SparseMat& qpA = condensed() ? cond.A : lay.A;
+  const SparseMat& qpP = condensed() ? cond.P : lay.P;
+  dims.num_variables = static_cast<int>(qpP.cols());
+  dims.num_constraints = static_cast<int>(qpA.rows());
+  dims.a_nonzeros = static_cast<int>(qpA.nonZeros());
+  dims.p_nonzeros = static_cast<int>(qpP.nonZeros());
   info = NmpcInfo{};
   plan_valid = false;
   prepared = false;
@@ -130,6 +141,27 @@ double Nmpc::Impl::line_search(const VecX& dz, const VecX& ymult) {
   return alpha;
 }
 
+QpStatus Nmpc::Impl::solve_qp() {
+  if (condensed()) {
+    cond.condense_vectors(lay, S, D, q, l, u);
+    if (!qp.update_values(cond.P.valuePtr(), cond.q.data(), cond.A.valuePtr(), cond.l.data(), cond.u.data()))
+      return QpStatus::invalid_input;
+  } else if (!qp.update_values(nullptr, q.data(), lay.A.valuePtr(), l.data(), u.data())) {
+    return QpStatus::invalid_input;
+  }
+  const QpStatus qs = qp.solve();
+  info.last_qp_status = qs;
+  info.qp_iterations += qp.info().iterations;
+  if (qs != QpStatus::solved) return qs;
+  if (condensed()) {
+    cond.expand(lay, S, q, qp.solution().x, qp.solution().y, dz, ys);
+  } else {
+    dz = qp.solution().x;
+    ys = qp.solution().y;
+  }
+  return qs;
+}
+
 NmpcStatus Nmpc::Impl::solve_sqp() {
   merit_mu = 0;
   for (int it = 0;; ++it) {
@@ -146,13 +178,9 @@ NmpcStatus Nmpc::Impl::solve_sqp() {
     if (it >= s.max_sqp_iterations) return NmpcStatus::max_iterations;
     if (it > 0 && s.max_solve_time_s > 0 && seconds_since_start() >= s.max_solve_time_s)
       return NmpcStatus::time_limit;
-    if (!qp.update_values(nullptr, q.data(), lay.A.valuePtr(), l.data(), u.data())) return NmpcStatus::qp_failed;
-    const QpStatus qs = qp.solve();
-    info.last_qp_status = qs;
-    info.qp_iterations += qp.info().iterations;
-    if (qs != QpStatus::solved) return NmpcStatus::qp_failed;
+    if (solve_qp() != QpStatus::solved) return NmpcStatus::qp_failed;
     ++info.sqp_iterations;
-    info.step_length = line_search(qp.solution().x, qp.solution().y);
+    info.step_length = line_search(dz, ys);
   }
 }
 
@@ -163,17 +191,13 @@ NmpcStatus Nmpc::Impl::solve_rti() {
   info.stationarity = stat;
   info.constraint_violation = primal;
   info.kkt_residual = std::max(stat, std::max(primal, comp));
-  if (!qp.update_values(nullptr, q.data(), lay.A.valuePtr(), l.data(), u.data())) return NmpcStatus::qp_failed;
-  const QpStatus qs = qp.solve();
-  info.last_qp_status = qs;
-  info.qp_iterations += qp.info().iterations;
-  if (qs != QpStatus::solved) return NmpcStatus::qp_failed;
+  if (solve_qp() != QpStatus::solved) return NmpcStatus::qp_failed;
   info.sqp_iterations = 1;
-  trial_point(qp.solution().x, 1.0);
+  trial_point(dz, 1.0);
   X = Xt;
   U = Ut;
   eps = epst;
-  y = qp.solution().y;
+  y = ys;
   info.step_length = 1.0;
   return NmpcStatus::rti_step;
 }

@@ -3,7 +3,9 @@
 #pragma once
 #include <chrono>
 #include <memory>
+#include <vector>
 
+#include "control/nmpc_condensed.hpp"
 #include "control/nmpc_ocp.hpp"
 #include "control/nmpc_prediction.hpp"
 #include "vtvl/model.hpp"
@@ -21,8 +23,9 @@ struct Nmpc::Impl {
   NmpcSolution sol;                       // last step's plan
   std::unique_ptr<VehicleModel> model;    // prediction model (no drag)
   nmpc::Prediction pred;                  // RK4 over one sample at the current mass
-  nmpc::OcpLayout lay;                    // QP layout, P, A
-  QpSolver qp;                            // sparse interior-point solver
+  nmpc::OcpLayout lay;                    // sparse QP layout, P, A (the NLP's KKT residual and merit work on it)
+  nmpc::CondensedQp cond;                 // condensed QP (qp_formulation == condensed)
+  QpSolver qp;                            // interior-point solver of the QP as posed (condensed or sparse)
   Reference reference;                    // scenario reference (if given)
   bool has_reference = false;             // step(t, ...) available
   bool ready = false;                     // setup() done
@@ -45,6 +48,8 @@ struct Nmpc::Impl {
   double eps = 0;                         // slack
   VecX y;                                 // multipliers of the QP rows (OSQP sign convention)
   MatX D;                                 // shooting defects F(x_k, u_k) - x_{k+1}, nx x N
+  std::vector<nmpc::Sens> S;              // sensitivities [dF/dx dF/du] of the N intervals
+  VecX dz, ys;                            // QP step and multipliers in the sparse layout (condensed: expanded)
   VecX q, l, u;                           // QP gradient and bounds at the iterate (delta form)
   VecX grad;                              // work: q + A'y
   VecX Adz;                               // A dz
@@ -74,10 +79,12 @@ struct Nmpc::Impl {
   double cost(const MatX& Xc, const MatX& Uc, double e) const;
   void kkt_residual(const VecX& mult, double& stat, double& primal, double& comp);
   void multiply_A(const VecX& v, VecX& out) const;
+  bool condensed() const { return s.qp_formulation == NmpcQpFormulation::condensed; }
 
   // nmpc_solver.cpp
   NmpcStatus solve_sqp();
   NmpcStatus solve_rti();
+  QpStatus solve_qp();                    // the QP at the iterate (q, l, u built): step into dz, ys
   double line_search(const VecX& dz, const VecX& ymult);
   void trial_point(const VecX& dz, double alpha);  // Xt, Ut, epst = iterate + alpha dz
   bool check_inputs(const State& x0, const Input& u_prev, double m) const;

@@ -64,6 +64,7 @@ ControllerParams parse_controller_json(const std::string& json_text, const std::
     {
       JsonReader s = n.object("solver");
       m.solver_method = s.one_of("method", {"sqp", "rti"});
+      if (s.has("qp_formulation")) m.qp_formulation = s.one_of("qp_formulation", {"condensed", "sparse"});
       m.max_sqp_iterations = s.integer("max_sqp_iterations", 1, 1000);
       m.tolerance = s.number("tolerance", Range{0, 1, true, false});
       m.warm_start = s.boolean("warm_start");
