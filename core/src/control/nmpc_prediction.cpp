@@ -14,7 +14,14 @@ namespace vtvl::nmpc {
 
 namespace {
 
-using SensR = Eigen::Matrix<double, kNx, kNx + kNu, Eigen::RowMajor>;  // rows contiguous for the block products
+// Without drag nothing depends on p or v, so the columns of S for p_0, v_0
+// are constant (identity, and Ts I of p in v_0): the chain carries the other
+// 19 columns [q, omega, gimbal, gimbal rate, throttle, throttle rate, u],
+// row-major so the block products run along contiguous rows.
+constexpr int kFreeCols = kNx + kNu - 6;
+constexpr int kColAct = ix::gimbal - 6;  // first actuator column of the reduced S
+constexpr int kColU = kNx - 6;           // first input column of the reduced S
+using SensR = Eigen::Matrix<double, kNx, kFreeCols, Eigen::RowMajor>;
 
 // Constants of the linear actuator rows.
 struct ActuatorConstants {
@@ -47,11 +54,11 @@ void chain(const StageJacobian& J, const ActuatorConstants& a, const SensR& St, 
   dk.middleRows<3>(ix::gimbal) = St.middleRows<3>(ix::gimbal_rate);
   for (int i = 0; i < 3; ++i) {
     dk.row(ix::gimbal_rate + i) = -a.wn2(i) * St.row(ix::gimbal + i) - a.c2zw(i) * St.row(ix::gimbal_rate + i);
-    dk(ix::gimbal_rate + i, kNx + iu::gimbal + i) += a.wn2(i);
+    dk(ix::gimbal_rate + i, kColU + iu::gimbal + i) += a.wn2(i);
   }
   dk.row(ix::throttle) = St.row(ix::throttle_rate);
   dk.row(ix::throttle_rate) = J.tt * St.row(ix::throttle) - a.kc * St.row(ix::throttle_rate);
-  dk(ix::throttle_rate, kNx + iu::throttle) += a.kc;
+  dk(ix::throttle_rate, kColU + iu::throttle) += a.kc;
 }
 
 // Cross-product matrix: skew(a) b = a x b.
@@ -217,8 +224,11 @@ void Prediction::simulate_with_sensitivity(const State& x, const Input& u, State
   StageJacobian J;
   SensR S, St, dk, acc;
   S.setZero();
-  S.leftCols<kNx>().setIdentity();
+  S.topLeftCorner<7, 7>().setIdentity();                   // q, omega
+  S.block<8, 8>(ix::gimbal, kColAct).setIdentity();        // actuators
+  double pv = 0;  // d p / d v_0 (scalar times I), accumulated as the chain would
   for (int s = 0; s < substeps; ++s) {
+    pv = (((pv + h / 6.0) + h / 3.0) + h / 3.0) + h / 6.0;
     stage_jacobian(xs, u, J_inv, k1, J);
     chain(J, a, S, dk);
     acc = S + (h / 6.0) * dk;
@@ -244,7 +254,11 @@ void Prediction::simulate_with_sensitivity(const State& x, const Input& u, State
     xs += (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
   }
   x_next = xs;
-  S_out = S;
+  S_out.leftCols<7>() = S.leftCols<7>();
+  S_out.middleCols<6>(ix::pos).setZero();
+  S_out.block<6, 6>(ix::pos, ix::pos).setIdentity();
+  S_out.block<3, 3>(ix::pos, ix::vel).diagonal().setConstant(pv);
+  S_out.rightCols<kNx + kNu - ix::gimbal>() = S.rightCols<kFreeCols - kColAct>();
 }
 
 void Prediction::simulate_with_sensitivity_ad(const State& x, const Input& u, State& x_next, Sens& S) const {

@@ -27,15 +27,16 @@ void Ipm::setup(const QpData* d, KktMatrix* K, KktBackend* backend, const QpSett
   set_ = settings;
   n_ = d->n;
   m_ = d->m;
-  for (auto* v : {&x_, &dx_, &rd_, &px_, &aty_, &cert_n_}) v->assign(n_, 0.0);
+  for (auto* v : {&x_, &dx_, &rd_, &px_, &aty_, &cert_n_, &pdiag_}) v->assign(n_, 0.0);
   for (auto* v : {&y_, &sl_, &su_, &zl_, &zu_, &dy_, &dsl_, &dsu_, &dzl_, &dzu_, &asl_, &asu_, &azl_, &azu_, &rpl_,
                   &rpu_, &ax_, &adx_, &winv_, &cert_m_})
     v->assign(m_, 0.0);
   for (auto* v : {&rhs_, &sol_, &res_, &best_, &tmp_, &reg_}) v->assign(n_ + m_, 0.0);
 }
 
-// Regularised KKT values. initial: W = I on inequality rows (least-squares start).
-void Ipm::fill_kkt(bool initial) {
+// The parts of K fixed during a solve: P and A (free rows zeroed). Keeps the
+// (1,1) diagonal without regularisation for fill_kkt.
+void Ipm::fill_kkt_constant() {
   std::vector<double>& val = K_->val;
   std::fill(val.begin(), val.end(), 0.0);
   for (size_t k = 0; k < d_->p_val.size(); ++k) {
@@ -48,7 +49,16 @@ void Ipm::fill_kkt(bool initial) {
       val[K_->a_lower[k]] += v;
       val[K_->a_upper[k]] += v;
     }
-    val[K_->diag[j]] += rho_;
+    pdiag_[j] = val[K_->diag[j]];
+  }
+}
+
+// Regularised KKT values: the diagonal over fill_kkt_constant's part.
+// initial: W = I on inequality rows (least-squares start).
+void Ipm::fill_kkt(bool initial) {
+  std::vector<double>& val = K_->val;
+  for (int j = 0; j < n_; ++j) {
+    val[K_->diag[j]] = pdiag_[j] + rho_;
     reg_[j] = rho_;
   }
   for (int i = 0; i < m_; ++i) {
@@ -109,6 +119,7 @@ void Ipm::solve_refined() {
 }
 
 void Ipm::initial_point() {
+  fill_kkt_constant();
   rho_ = set_->reg_primal;
   delta_ = set_->reg_dual;
   for (int j = 0; j < n_; ++j) rhs_[j] = -d_->q[j];

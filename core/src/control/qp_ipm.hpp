@@ -27,6 +27,7 @@ class Ipm {
   void initial_point();
   void residuals();
   bool converged(QpInfo& info);
+  void fill_kkt_constant();
   void fill_kkt(bool initial);
   bool factor(bool initial);
   void solve_refined();
@@ -55,6 +56,7 @@ class Ipm {
   std::vector<double> px_, ax_, aty_, adx_, winv_;          // products and 1/W
   std::vector<double> rhs_, sol_, res_, best_, tmp_, reg_;  // KKT right-hand side, solution, refinement work
   std::vector<double> cert_n_, cert_m_;                     // infeasibility certificate work
+  std::vector<double> pdiag_;                               // diagonal of the (1,1) block of K without rho
 };
 
 }  // namespace vtvl::qp
