@@ -40,25 +40,46 @@ ActuatorConstants actuator_constants(const ModelConstants& c) {
   return a;
 }
 
-// dk = A St + [0 B] with A, B given by their blocks.
+// Columns of the reduced S that can be nonzero, by row block: q, p and v rows
+// all 19; omega rows not the q columns (15); actuator rows only the actuator
+// and input columns (12). The other entries stay zero and are never touched.
+constexpr int kColsW = kFreeCols - 4;
+constexpr int kColsAct = kFreeCols - kColAct;
+
+// dk = A St + [0 B] with A, B given by their blocks (nonzero columns only).
 void chain(const StageJacobian& J, const ActuatorConstants& a, const SensR& St, SensR& dk) {
   dk.middleRows<4>(ix::q).noalias() = J.qq * St.middleRows<4>(ix::q);
   dk.middleRows<4>(ix::q).noalias() += J.qw * St.middleRows<3>(ix::omega);
-  dk.middleRows<3>(ix::omega).noalias() = J.ww * St.middleRows<3>(ix::omega);
-  dk.middleRows<3>(ix::omega).noalias() += J.wg * St.middleRows<3>(ix::gimbal);
-  dk.middleRows<3>(ix::omega).noalias() += J.wt * St.row(ix::throttle);
+  auto dw = dk.middleRows<3>(ix::omega).rightCols<kColsW>();
+  dw.noalias() = J.ww * St.middleRows<3>(ix::omega).rightCols<kColsW>();
+  dw.noalias() += J.wg * St.middleRows<3>(ix::gimbal).rightCols<kColsW>();
+  dw.noalias() += J.wt * St.row(ix::throttle).rightCols<kColsW>();
   dk.middleRows<3>(ix::pos) = St.middleRows<3>(ix::vel);
   dk.middleRows<3>(ix::vel).noalias() = J.vq * St.middleRows<4>(ix::q);
-  dk.middleRows<3>(ix::vel).noalias() += J.vg * St.middleRows<3>(ix::gimbal);
-  dk.middleRows<3>(ix::vel).noalias() += J.vt * St.row(ix::throttle);
-  dk.middleRows<3>(ix::gimbal) = St.middleRows<3>(ix::gimbal_rate);
+  auto dv = dk.middleRows<3>(ix::vel).rightCols<kColsAct>();
+  dv.noalias() += J.vg * St.middleRows<3>(ix::gimbal).rightCols<kColsAct>();
+  dv.noalias() += J.vt * St.row(ix::throttle).rightCols<kColsAct>();
+  dk.middleRows<3>(ix::gimbal).rightCols<kColsAct>() = St.middleRows<3>(ix::gimbal_rate).rightCols<kColsAct>();
   for (int i = 0; i < 3; ++i) {
-    dk.row(ix::gimbal_rate + i) = -a.wn2(i) * St.row(ix::gimbal + i) - a.c2zw(i) * St.row(ix::gimbal_rate + i);
+    dk.row(ix::gimbal_rate + i).rightCols<kColsAct>() =
+        -a.wn2(i) * St.row(ix::gimbal + i).rightCols<kColsAct>() -
+        a.c2zw(i) * St.row(ix::gimbal_rate + i).rightCols<kColsAct>();
     dk(ix::gimbal_rate + i, kColU + iu::gimbal + i) += a.wn2(i);
   }
-  dk.row(ix::throttle) = St.row(ix::throttle_rate);
-  dk.row(ix::throttle_rate) = J.tt * St.row(ix::throttle) - a.kc * St.row(ix::throttle_rate);
+  dk.row(ix::throttle).rightCols<kColsAct>() = St.row(ix::throttle_rate).rightCols<kColsAct>();
+  dk.row(ix::throttle_rate).rightCols<kColsAct>() = J.tt * St.row(ix::throttle).rightCols<kColsAct>() -
+                                                    a.kc * St.row(ix::throttle_rate).rightCols<kColsAct>();
   dk(ix::throttle_rate, kColU + iu::throttle) += a.kc;
+}
+
+// out = x + c y on the nonzero columns of each row block (see chain).
+void axpy(SensR& out, const SensR& x, double c, const SensR& y) {
+  out.middleRows<4>(ix::q) = x.middleRows<4>(ix::q) + c * y.middleRows<4>(ix::q);
+  out.middleRows<3>(ix::omega).rightCols<kColsW>() =
+      x.middleRows<3>(ix::omega).rightCols<kColsW>() + c * y.middleRows<3>(ix::omega).rightCols<kColsW>();
+  out.middleRows<6>(ix::pos) = x.middleRows<6>(ix::pos) + c * y.middleRows<6>(ix::pos);
+  out.bottomRows<8>().rightCols<kColsAct>() =
+      x.bottomRows<8>().rightCols<kColsAct>() + c * y.bottomRows<8>().rightCols<kColsAct>();
 }
 
 // Cross-product matrix: skew(a) b = a x b.
@@ -224,6 +245,9 @@ void Prediction::simulate_with_sensitivity(const State& x, const Input& u, State
   StageJacobian J;
   SensR S, St, dk, acc;
   S.setZero();
+  St.setZero();
+  dk.setZero();
+  acc.setZero();
   S.topLeftCorner<7, 7>().setIdentity();                   // q, omega
   S.block<8, 8>(ix::gimbal, kColAct).setIdentity();        // actuators
   double pv = 0;  // d p / d v_0 (scalar times I), accumulated as the chain would
@@ -231,25 +255,25 @@ void Prediction::simulate_with_sensitivity(const State& x, const Input& u, State
     pv = (((pv + h / 6.0) + h / 3.0) + h / 3.0) + h / 6.0;
     stage_jacobian(xs, u, J_inv, k1, J);
     chain(J, a, S, dk);
-    acc = S + (h / 6.0) * dk;
+    axpy(acc, S, h / 6.0, dk);
 
     xt = xs + 0.5 * h * k1;
-    St = S + (0.5 * h) * dk;
+    axpy(St, S, 0.5 * h, dk);
     stage_jacobian(xt, u, J_inv, k2, J);
     chain(J, a, St, dk);
-    acc += (h / 3.0) * dk;
+    axpy(acc, acc, h / 3.0, dk);
 
     xt = xs + 0.5 * h * k2;
-    St = S + (0.5 * h) * dk;
+    axpy(St, S, 0.5 * h, dk);
     stage_jacobian(xt, u, J_inv, k3, J);
     chain(J, a, St, dk);
-    acc += (h / 3.0) * dk;
+    axpy(acc, acc, h / 3.0, dk);
 
     xt = xs + h * k3;
-    St = S + h * dk;
+    axpy(St, S, h, dk);
     stage_jacobian(xt, u, J_inv, k4, J);
     chain(J, a, St, dk);
-    S = acc + (h / 6.0) * dk;
+    axpy(S, acc, h / 6.0, dk);
 
     xs += (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
   }
