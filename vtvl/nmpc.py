@@ -16,7 +16,7 @@ from vtvl.files import PathOrDict, read_json_source
 
 #: Settings that may be overridden on top of the controller file.
 OVERRIDES = ("method", "qp_formulation", "max_sqp_iterations", "tolerance", "max_solve_time_s", "rk4_substeps",
-             "warm_start", "velocity_reference", "qp_eps_abs")
+             "warm_start", "velocity_reference", "qp_eps_abs", "qp_warm_start_shift")
 
 
 class Nmpc:
@@ -24,7 +24,7 @@ class Nmpc:
 
     Keyword overrides (see OVERRIDES): method="sqp"|"rti", qp_formulation="condensed"|"sparse",
     max_sqp_iterations, tolerance, max_solve_time_s, rk4_substeps, warm_start,
-    velocity_reference="reference"|"zero", qp_eps_abs.
+    velocity_reference="reference"|"zero", qp_eps_abs, qp_warm_start_shift (0 = fresh QP starts).
     """
 
     def __init__(self, vehicle: PathOrDict, controller: PathOrDict, scenario: PathOrDict | None = None,

@@ -82,7 +82,7 @@ void run_steps(benchmark::State& state, NmpcMethod method) {
   times_us.reserve(1 << 16);
   prep_us.reserve(1 << 16);
   feedback_us.reserve(1 << 16);
-  long sqp_it = 0, qp_it = 0, optimized = 0, steps = 0;
+  long sqp_it = 0, qp_it = 0, optimized = 0, steps = 0, fallbacks = 0;
   size_t i = 0;
   for (auto _ : state) {
     if (i == p.run.x.size()) {  // replay again from a cold start (not timed)
@@ -102,6 +102,7 @@ void run_steps(benchmark::State& state, NmpcMethod method) {
       feedback_us.push_back(1e6 * n.info().feedback_time_s);
       sqp_it += n.info().sqp_iterations;
       qp_it += n.info().qp_iterations;
+      fallbacks += n.info().qp_warm_fallbacks;
       optimized += is_optimized(n.info().status) ? 1 : 0;
       ++steps;
     }
@@ -115,10 +116,12 @@ void run_steps(benchmark::State& state, NmpcMethod method) {
   state.counters["sqp_it_per_step"] = static_cast<double>(sqp_it) / steps;
   state.counters["qp_it_per_step"] = static_cast<double>(qp_it) / steps;
   state.counters["optimized_fraction"] = static_cast<double>(optimized) / steps;
+  state.counters["qp_warm_fallbacks"] = static_cast<double>(fallbacks);
   std::printf("%s: %ld steps, median %.1f us, p99 %.1f us (linearisation median %.1f us, rest %.1f us), "
-              "%.2f SQP it/step, %.1f QP it/step\n",
+              "%.2f SQP it/step, %.1f QP it/step, %ld QP warm-start fallbacks\n",
               to_string(method), steps, quantile(times_us, 0.5), quantile(times_us, 0.99), quantile(prep_us, 0.5),
-              quantile(feedback_us, 0.5), static_cast<double>(sqp_it) / steps, static_cast<double>(qp_it) / steps);
+              quantile(feedback_us, 0.5), static_cast<double>(sqp_it) / steps, static_cast<double>(qp_it) / steps,
+              fallbacks);
 }
 
 void BM_NmpcSqpStep(benchmark::State& state) { run_steps(state, NmpcMethod::sqp); }

@@ -60,6 +60,8 @@ struct PyNmpc {
         if (m == "reference") settings.velocity_reference = NmpcVelocityReference::reference;
         else if (m == "zero") settings.velocity_reference = NmpcVelocityReference::zero;
         else throw InputError("<nmpc settings>", "velocity_reference", "must be \"reference\" or \"zero\"");
+      } else if (k == "qp_warm_start_shift") {
+        settings.qp_warm_start_shift = nb::cast<double>(value);
       } else if (k == "qp_eps_abs") {
         settings.qp.eps_abs = nb::cast<double>(value);
       } else {
@@ -94,6 +96,7 @@ nb::dict report(const Nmpc& n) {
   d["last_qp_status"] = std::string(to_string(i.last_qp_status));
   d["sqp_iterations"] = i.sqp_iterations;
   d["qp_iterations"] = i.qp_iterations;
+  d["qp_warm_fallbacks"] = i.qp_warm_fallbacks;
   d["kkt_residual"] = i.kkt_residual;
   d["stationarity"] = i.stationarity;
   d["constraint_violation"] = i.constraint_violation;

@@ -384,6 +384,51 @@ TEST(Nmpc, CondensedAndSparseQpGiveTheSameStep) {
   std::printf("condensed vs sparse QP: largest difference of u_0 %.2e\n", du_max);
 }
 
+// The QP warm start changes the interior-point path only: along a closed
+// loop, SQP and RTI with warm-started QPs give the commands of fresh-start
+// QPs (to the QP tolerance) and converge to the same KKT tolerance.
+TEST(Nmpc, QpWarmStartGivesTheSameCommands) {
+  Paper p;
+  const Reference ref = step_reference(Vec3(0, -1, -3));
+  double du_max = 0;
+  long its_warm = 0, its_fresh = 0;
+  for (const NmpcMethod method : {NmpcMethod::sqp, NmpcMethod::rti}) {
+    NmpcSettings s = p.settings();
+    s.method = method;
+    Nmpc warm, fresh;
+    EXPECT_GT(s.qp_warm_start_shift, 0.0);  // on by default
+    warm.setup(p.vehicle, s, &ref);
+    s.qp_warm_start_shift = 0;
+    fresh.setup(p.vehicle, s, &ref);
+    nmpc::Prediction plant;
+    plant.model = &p.model;
+    plant.mp = p.model.mass_properties(p.model.fuel_for_mass(p.mass));
+    State x = p.model.hover_state(p.mass);
+    Input u = hover_input(p.model, p.mass);
+    for (int k = 0; k < 40; ++k) {
+      Input uw, uf;
+      const NmpcStatus sw = warm.step(0.1 * k, x, u, p.mass, uw);
+      const NmpcStatus sf = fresh.step(0.1 * k, x, u, p.mass, uf);
+      ASSERT_TRUE(is_optimized(sw)) << k;
+      EXPECT_EQ(sw, sf) << k;
+      if (sw == NmpcStatus::solved) {
+        EXPECT_LE(warm.info().kkt_residual, s.tolerance);
+      }
+      EXPECT_EQ(warm.info().qp_warm_fallbacks, 0) << k;
+      EXPECT_LT((uw - uf).cwiseAbs().maxCoeff(), 1e-7) << to_string(method) << " step " << k;
+      du_max = std::max(du_max, (uw - uf).cwiseAbs().maxCoeff());
+      its_warm += warm.info().qp_iterations;
+      its_fresh += fresh.info().qp_iterations;
+      u = uf;
+      State xn;
+      plant.simulate(x, u, xn);
+      x = xn;
+    }
+  }
+  std::printf("QP warm start: largest difference of u_0 %.2e, IPM iterations %ld (fresh starts %ld)\n", du_max,
+              its_warm, its_fresh);
+}
+
 TEST(Nmpc, MoveBlocking) {
   Paper p;
   const Reference ref = step_reference(Vec3(0.5, -1.0, -1.0));

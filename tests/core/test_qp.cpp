@@ -359,6 +359,46 @@ TEST(QpSolver, SettingsValidationAndNames) {
   EXPECT_THROW(unset.setup(P, q, A, l, u), vtvl::InputError);
 }
 
+// Warm start (solve_warm) from the solution of a nearby QP: the same solution
+// as a fresh solve of the perturbed QP (dense oracle), in fewer iterations
+// overall; a useless guess still gives the solution (fresh-start fallback).
+TEST(QpSolver, WarmStartMatchesFreshSolveOfThePerturbedQp) {
+  std::mt19937 gen(77);
+  std::normal_distribution<double> g(0.0, 1.0);
+  int warm_its = 0, fresh_its = 0, warm_kept = 0;
+  for (int trial = 0; trial < 50; ++trial) {
+    Qp p = random_ocp(gen);
+    QpSolver warm, dense;
+    warm.setup(p.P, p.q, p.A, p.l, p.u, tight(vtvl::KktBackend::sparse_ldl));
+    ASSERT_EQ(warm.solve(), QpStatus::solved);
+    const VecX x0 = warm.solution().x, y0 = warm.solution().y;
+    for (int j = 0; j < p.q.size(); ++j) p.q[j] += 0.01 * g(gen);
+    ASSERT_TRUE(warm.update_values(p.P, p.q, p.A, p.l, p.u));
+    dense.setup(p.P, p.q, p.A, p.l, p.u, tight(vtvl::KktBackend::dense));
+    ASSERT_EQ(dense.solve(), QpStatus::solved);
+    ASSERT_EQ(warm.solve_warm(x0.data(), y0.data(), 1e-4), QpStatus::solved) << "trial " << trial;
+    warm_its += warm.info().iterations;
+    warm_kept += warm.info().warm_started ? 1 : 0;
+    EXPECT_LE((warm.solution().x - dense.solution().x).lpNorm<Eigen::Infinity>(), 1e-8) << "trial " << trial;
+    EXPECT_LE((warm.solution().y - dense.solution().y).lpNorm<Eigen::Infinity>(),
+              1e-8 * (1.0 + dense.solution().y.lpNorm<Eigen::Infinity>()))
+        << "trial " << trial;
+    EXPECT_LE(warm.info().primal_residual, 1e-10);
+    EXPECT_LE(warm.info().dual_residual, 1e-10);
+    EXPECT_LE(warm.info().duality_gap, 1e-10);
+    ASSERT_EQ(warm.solve(), QpStatus::solved);
+    fresh_its += warm.info().iterations;
+    EXPECT_FALSE(warm.info().warm_started);
+    // A useless guess: huge multipliers of the wrong sign, primal far off.
+    const VecX xb = VecX::Constant(x0.size(), 1e3), yb = -1e6 * y0.cwiseSign() - VecX::Constant(y0.size(), 1e6);
+    ASSERT_EQ(warm.solve_warm(xb.data(), yb.data(), 1e-4), QpStatus::solved) << "trial " << trial;
+    EXPECT_LE((warm.solution().x - dense.solution().x).lpNorm<Eigen::Infinity>(), 1e-8) << "trial " << trial;
+  }
+  std::printf("QP warm start: %d of 50 kept, %d iterations (fresh %d)\n", warm_kept, warm_its, fresh_its);
+  EXPECT_GE(warm_kept, 40);
+  EXPECT_LT(warm_its, fresh_its);
+}
+
 TEST(QpSolver, SolveAndUpdateDoNotAllocate) {
   SuiteSparse_config.malloc_func = ss_malloc;
   SuiteSparse_config.calloc_func = ss_calloc;
@@ -378,7 +418,10 @@ TEST(QpSolver, SolveAndUpdateDoNotAllocate) {
     g_counting = true;
     const bool ok = s.update_values(p.P, p.q, p.A, p.l, p.u);
     const QpStatus st = s.solve();
+    const VecX& x0 = s.solution().x;
+    const QpStatus sw = s.solve_warm(x0.data(), s.solution().y.data(), 1e-4);  // the guess aliases the solution
     g_counting = false;
+    EXPECT_EQ(sw, QpStatus::solved);
     EXPECT_TRUE(ok);
     EXPECT_EQ(st, QpStatus::solved);
     EXPECT_EQ(g_allocs.load(), 0) << "rep " << rep;

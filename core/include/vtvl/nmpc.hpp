@@ -103,6 +103,11 @@ struct NmpcSettings {
   int rk4_substeps = 4;                             // RK4 substeps per sample [-]
   NmpcMethod method = NmpcMethod::sqp;              // full SQP or RTI
   NmpcQpFormulation qp_formulation = NmpcQpFormulation::condensed;  // QP posed condensed or sparse
+  // QP warm start (QpSolver::solve_warm) from the multipliers of the iterate
+  // (shifted plan, or the last SQP iteration) with slacks and multipliers
+  // kept this far inside; 0 = every QP from Mehrotra's fresh start. A warm
+  // start that fails falls back to the fresh one.
+  double qp_warm_start_shift = 1e-4;
   int max_sqp_iterations = 10;                      // SQP iteration cap per step [-]
   double tolerance = 1e-6;                          // KKT residual for convergence (inf-norm)
   bool warm_start = true;                           // shift the last plan (else cold start from hover trim)
@@ -165,6 +170,7 @@ struct NmpcInfo {
   QpStatus last_qp_status = QpStatus::invalid_input;       // status of the last QP solved
   int sqp_iterations = 0;                                  // QPs solved (SQP iterations) this step
   int qp_iterations = 0;                                   // interior-point iterations, summed
+  int qp_warm_fallbacks = 0;                               // warm-started QPs that fell back to the fresh start
   double kkt_residual = 0;                                 // NLP KKT residual at the returned iterate (inf-norm)
   double stationarity = 0;                                 // ||grad L||_inf at the returned iterate
   double constraint_violation = 0;                         // max violation of equalities and bounds

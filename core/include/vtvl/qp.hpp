@@ -66,6 +66,7 @@ struct QpInfo {
   double duality_gap = 0.0;                   // |x'Px + q'x + u'y+ - l'y-|
   double objective = 0.0;                     // 0.5 x'Px + q'x
   double mu = 0.0;                            // final mean complementarity (scaled problem)
+  bool warm_started = false;                  // solved from the solve_warm guess (no fresh-start fallback)
 };
 
 // Primal-dual solution of the last solve (unscaled).
@@ -109,6 +110,12 @@ class QpSolver {
 
   // Runs the interior-point method from a fresh starting point. Allocates nothing.
   QpStatus solve();
+  // Runs it from a guess x (size n) and y (size m, OSQP signs): slacks from
+  // Ax, multipliers from y, each at least theta inside the positive orthant
+  // (of the scaled problem). If that start has not reached `solved` within
+  // max(10, max_iter / 4) iterations, solves again from the fresh start
+  // (the iterations of both count). Allocates nothing.
+  QpStatus solve_warm(const double* x, const double* y, double theta);
 
   const QpSolution& solution() const;
   const QpInfo& info() const;

@@ -53,6 +53,7 @@ void Nmpc::Impl::initial_guess(bool use_plan) {
     for (int b = 0; b < lay.nb; ++b) U.col(b) = Uplan.col(lay.block_start[b]);
     eps = eps_plan;
     y = yplan;
+    qp_warm = true;
     X.col(0) = xhat;
     pred.simulate(X.col(N - 1), U.col(lay.block_of[N - 1]), xn);
     X.col(N) = xn;
@@ -65,6 +66,7 @@ void Nmpc::Impl::initial_guess(bool use_plan) {
     }
     eps = 0;
     y.setZero();
+    qp_warm = false;
   }
 }
 

@@ -118,6 +118,7 @@ void NmpcSettings::validate() const {
   if (max_sqp_iterations < 1 || max_sqp_iterations > 1000) bad("solver.max_sqp_iterations", "must be in [1, 1000]");
   if (!std::isfinite(tolerance) || tolerance <= 0) bad("solver.tolerance", "must be finite and > 0");
   if (!std::isfinite(max_solve_time_s) || max_solve_time_s < 0) bad("max_solve_time_s", "must be finite and >= 0");
+  if (!(qp_warm_start_shift >= 0 && qp_warm_start_shift <= 1)) bad("qp_warm_start_shift", "must be in [0, 1]");
   if (!(armijo > 0 && armijo < 0.5)) bad("armijo", "must be in (0, 0.5)");
   if (!(backtrack > 0 && backtrack < 1)) bad("backtrack", "must be in (0, 1)");
   if (!(step_min > 0 && step_min <= 1)) bad("step_min", "must be in (0, 1]");

@@ -76,6 +76,7 @@ void Nmpc::Impl::setup(const VehicleParams& vehicle, const NmpcSettings& setting
   dims.blocks = lay.nb;
   const SparseMat& qpA = condensed() ? cond.A : lay.A;
   const SparseMat& qpP = condensed() ? cond.P : lay.P;
+  qp_x0.setZero(qpP.cols());
   dims.num_variables = static_cast<int>(qpP.cols());
   dims.num_constraints = static_cast<int>(qpA.rows());
   dims.a_nonzeros = static_cast<int>(qpA.nonZeros());
@@ -149,7 +150,13 @@ QpStatus Nmpc::Impl::solve_qp() {
   } else if (!qp.update_values(nullptr, q.data(), lay.A.valuePtr(), l.data(), u.data())) {
     return QpStatus::invalid_input;
   }
-  const QpStatus qs = qp.solve();
+  // Warm start from the iterate's multipliers (dz = 0): the QP's rows are the
+  // NLP's, so its active set and multipliers are close to the last ones.
+  const double* y0 = condensed() ? y.data() + cond.row_offset : y.data();
+  const double shift = s.qp_warm_start_shift;
+  const bool warm = qp_warm && shift > 0;
+  const QpStatus qs = warm ? qp.solve_warm(qp_x0.data(), y0, shift) : qp.solve();
+  if (warm && !qp.info().warm_started) ++info.qp_warm_fallbacks;
   info.last_qp_status = qs;
   info.qp_iterations += qp.info().iterations;
   if (qs != QpStatus::solved) return qs;
@@ -181,6 +188,7 @@ NmpcStatus Nmpc::Impl::solve_sqp() {
     if (solve_qp() != QpStatus::solved) return NmpcStatus::qp_failed;
     ++info.sqp_iterations;
     info.step_length = line_search(dz, ys);
+    qp_warm = true;
   }
 }
 

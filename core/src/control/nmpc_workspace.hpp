@@ -50,6 +50,8 @@ struct Nmpc::Impl {
   MatX D;                                 // shooting defects F(x_k, u_k) - x_{k+1}, nx x N
   std::vector<nmpc::Sens> S;              // sensitivities [dF/dx dF/du] of the N intervals
   VecX dz, ys;                            // QP step and multipliers in the sparse layout (condensed: expanded)
+  VecX qp_x0;                             // zero primal guess of the QP warm start (size of the QP as posed)
+  bool qp_warm = false;                   // y holds multipliers to warm-start the next QP from
   VecX q, l, u;                           // QP gradient and bounds at the iterate (delta form)
   VecX grad;                              // work: q + A'y
   VecX Adz;                               // A dz

@@ -395,10 +395,39 @@ void Ipm::unscale(QpSolution& sol) const {
   for (int i = 0; i < m_; ++i) sol.y[i] = d_->E[i] * y_[i] / d_->c;
 }
 
-QpStatus Ipm::run(QpInfo& info, QpSolution& sol) {
+// Warm start from an unscaled guess (x0, y0): slacks from A x0, multipliers
+// from y0, both kept at least theta inside the positive orthant.
+void Ipm::warm_point(const double* x0, const double* y0, double theta) {
+  fill_kkt_constant();
+  rho_ = set_->reg_primal;
+  delta_ = set_->reg_dual;
+  for (int j = 0; j < n_; ++j) x_[j] = x0[j] / d_->D[j];
+  d_->a_mul(x_.data(), ax_.data());
+  for (int i = 0; i < m_; ++i) {
+    const RowType t = d_->type[i];
+    const double yi = y0[i] * d_->c / d_->E[i];
+    sl_[i] = su_[i] = zl_[i] = zu_[i] = 0.0;
+    if (has_lower(t)) {
+      sl_[i] = std::max(ax_[i] - d_->l[i], theta);
+      zl_[i] = std::max(-yi, theta);
+    }
+    if (has_upper(t)) {
+      su_[i] = std::max(d_->u[i] - ax_[i], theta);
+      zu_[i] = std::max(yi, theta);
+    }
+    y_[i] = t == RowType::free ? 0.0 : (t == RowType::equality ? yi : zu_[i] - zl_[i]);
+  }
+}
+
+QpStatus Ipm::run(QpInfo& info, QpSolution& sol, const double* x0, const double* y0, double theta, int max_iter) {
+  if (max_iter <= 0) max_iter = set_->max_iter;
   n_pairs_ = 0;
   for (int i = 0; i < m_; ++i) n_pairs_ += (has_lower(d_->type[i]) ? 1 : 0) + (has_upper(d_->type[i]) ? 1 : 0);
-  initial_point();
+  if (x0 != nullptr && y0 != nullptr) {
+    warm_point(x0, y0, theta);
+  } else {
+    initial_point();
+  }
   info = QpInfo{};
   QpStatus status = QpStatus::max_iter;
   int it = 0;
@@ -416,7 +445,7 @@ QpStatus Ipm::run(QpInfo& info, QpSolution& sol) {
       status = QpStatus::solved;
       break;
     }
-    if (it >= set_->max_iter) break;
+    if (it >= max_iter) break;
     for (int i = 0; i < m_; ++i) {
       const RowType t = d_->type[i];
       double w = 0.0;

@@ -20,11 +20,15 @@ class Ipm {
  public:
   // Allocates the workspace for the sizes of d; keeps the pointers.
   void setup(const QpData* d, KktMatrix* K, KktBackend* backend, const QpSettings* settings);
-  // Solves from a fresh starting point and writes the unscaled solution.
-  QpStatus run(QpInfo& info, QpSolution& sol);
+  // Solves from a fresh starting point, or warm from the unscaled guess
+  // (x0, y0) pushed theta into the interior, and writes the unscaled
+  // solution. max_iter > 0 overrides the settings' iteration cap.
+  QpStatus run(QpInfo& info, QpSolution& sol, const double* x0 = nullptr, const double* y0 = nullptr,
+               double theta = 0.0, int max_iter = 0);
 
  private:
   void initial_point();
+  void warm_point(const double* x0, const double* y0, double theta);
   void residuals();
   bool converged(QpInfo& info);
   void fill_kkt_constant();

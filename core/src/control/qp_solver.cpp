@@ -92,6 +92,21 @@ QpStatus QpSolver::solve() {
   return s.ipm.run(s.info, s.solution);
 }
 
+QpStatus QpSolver::solve_warm(const double* x, const double* y, double theta) {
+  Impl& s = *impl_;
+  if (!s.ready || x == nullptr || y == nullptr || !(theta > 0.0)) return solve();
+  const int warm_cap = std::max(10, s.settings.max_iter / 4);
+  const QpStatus st = s.ipm.run(s.info, s.solution, x, y, theta, std::min(warm_cap, s.settings.max_iter));
+  if (st == QpStatus::solved) {
+    s.info.warm_started = true;
+    return st;
+  }
+  const int warm_iterations = s.info.iterations;
+  const QpStatus cold = s.ipm.run(s.info, s.solution);
+  s.info.iterations += warm_iterations;
+  return cold;
+}
+
 const QpSolution& QpSolver::solution() const { return impl_->solution; }
 const QpInfo& QpSolver::info() const { return impl_->info; }
 const QpSettings& QpSolver::settings() const { return impl_->settings; }
