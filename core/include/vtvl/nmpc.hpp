@@ -1,6 +1,7 @@
 // The NMPC of paper section 3 (Table 1): a multiple-shooting optimal control
 // problem solved by SQP with a Gauss-Newton Hessian, each QP by the sparse
-// interior-point QpSolver on the uncondensed (sparse) structure.
+// interior-point QpSolver (SuiteSparse LDL' of its KKT system), posed either
+// condensed (default) or on the uncondensed (sparse) structure.
 //
 // Optimal control problem (Ts = sample_time_s, N = horizon):
 //
@@ -29,7 +30,9 @@
 // inertia are those of the mass given to the step (mass_properties(
 // fuel_for_mass(mass))), held over the horizon. The sensitivities dF/dx,
 // dF/du are the exact derivatives of the RK4 map, chained through the stages
-// from the AD Jacobians of the model.
+// from the model's stage Jacobians: written out by hand in their block
+// structure (checked against the AD Jacobians of VehicleModel::jacobians),
+// only nonzero blocks multiplied, the constant p/v columns not propagated.
 //
 // Move blocking: control_horizon_blocks [n_0, n_1, ...] (sum <= N) makes
 // u_k constant on each block; the last block extends to step N - 1. [4, 2]:
@@ -40,18 +43,34 @@
 // reference is the reference's own velocity d p_r/dt (default, consistent with
 // the position ramp) or zero (VelocityReference::zero).
 //
-// Attitude parametrisation: the QP variables are the full 21-state including
+// Attitude parametrisation: the states are the full 21-state including
 // the 4 quaternion components. The quaternion norm is fixed by the shooting
 // equalities (x_0 given), so the QP stays well posed; RK4 lets the norm drift
 // by O(h^4) over the 0.8 s horizon, which is tolerated (no renormalisation in
 // the prediction, so F stays smooth and its sensitivities exact).
+//
+// QP formulation (qp_formulation): `sparse` is the multiple-shooting QP over
+// x_0..x_N, the blocked inputs and eps, in delta form around the iterate
+// (rows: initial value, shooting, input box, gimbal rate, soft outputs, eps >= 0).
+// `condensed` (default) eliminates the states with the linearised shooting
+// equations, dx_0 = x_hat - x_0, dx_{k+1} = A_k dx_k + B_k dU_b(k) + d_k, so
+// the QP has only the blocked input steps and d eps (2 x 4 + 1 = 9 variables,
+// 103 rows for Table 1) with a dense reduced Hessian; its rows are the sparse
+// QP's rows from the input box on, the shooting multipliers come back by the
+// backward recursion of the sparse QP's stationarity in dx_k, and the
+// expanded step and multipliers solve the sparse QP, so the merit function and
+// the NLP KKT residual below are computed identically for both. Each QP is
+// warm-started (QpSolver::solve_warm) from the iterate's multipliers when it
+// has them (the shifted plan, the last SQP iteration), falling back to the
+// fresh Mehrotra start if that does not converge (qp_warm_start_shift).
 //
 // Solver: SQP with Gauss-Newton Hessian (constant, since y and u enter the
 // cost linearly), l1 merit line search (Armijo backtracking), warm start by
 // shifting the last plan, termination on the NLP KKT residual (infinity norm
 // of stationarity, constraint violation and complementarity). RTI mode: one QP
 // per step with a full step, split into prepare() (shift + linearise at the
-// predicted trajectory) and feedback() (embed x_hat and u_prev, solve one QP).
+// predicted trajectory; condensed: also G_k, the reduced Hessian and the
+// constraint matrix) and feedback() (embed x_hat and u_prev, solve one QP).
 // A failed step never returns garbage: the command is then the shifted previous
 // plan, else hover trim, clipped to the bounds, and the status says so.
 //

@@ -9,7 +9,7 @@
 // Multipliers follow OSQP: y = y_upper - y_lower, so Px + q + A'y = 0.
 //
 // Lifecycle: setup() allocates everything (Ruiz scaling, AMD ordering,
-// symbolic LDL'); update_values() and solve() allocate nothing.
+// symbolic LDL'); update_values(), solve() and solve_warm() allocate nothing.
 #pragma once
 #include <Eigen/SparseCore>
 #include <memory>
