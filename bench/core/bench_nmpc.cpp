@@ -32,9 +32,10 @@ struct PaperProblem {
   double mass = model.mass_properties(vehicle.fuel_initial_kg).mass_kg;
   Recorded run;
 
-  NmpcSettings settings(NmpcMethod m) const {
+  NmpcSettings settings(NmpcMethod m, NmpcQpFormulation f = NmpcQpFormulation::condensed) const {
     NmpcSettings s = nmpc_settings(controller.nmpc);
     s.method = m;
+    s.qp_formulation = f;
     s.max_solve_time_s = 0;
     return s;
   }
@@ -74,10 +75,11 @@ double quantile(std::vector<double> v, double q) {
   return v[i];
 }
 
-void run_steps(benchmark::State& state, NmpcMethod method) {
+void run_steps(benchmark::State& state, NmpcMethod method,
+               NmpcQpFormulation formulation = NmpcQpFormulation::condensed) {
   const PaperProblem& p = problem();
   Nmpc n;
-  n.setup(p.vehicle, p.settings(method), &p.scenario.reference);
+  n.setup(p.vehicle, p.settings(method, formulation), &p.scenario.reference);
   std::vector<double> times_us, prep_us, feedback_us;
   times_us.reserve(1 << 16);
   prep_us.reserve(1 << 16);
@@ -117,15 +119,21 @@ void run_steps(benchmark::State& state, NmpcMethod method) {
   state.counters["qp_it_per_step"] = static_cast<double>(qp_it) / steps;
   state.counters["optimized_fraction"] = static_cast<double>(optimized) / steps;
   state.counters["qp_warm_fallbacks"] = static_cast<double>(fallbacks);
-  std::printf("%s: %ld steps, median %.1f us, p99 %.1f us (linearisation median %.1f us, rest %.1f us), "
+  std::printf("%s (%s QP): %ld steps, median %.1f us, p99 %.1f us (linearisation median %.1f us, rest %.1f us), "
               "%.2f SQP it/step, %.1f QP it/step, %ld QP warm-start fallbacks\n",
-              to_string(method), steps, quantile(times_us, 0.5), quantile(times_us, 0.99), quantile(prep_us, 0.5),
-              quantile(feedback_us, 0.5), static_cast<double>(sqp_it) / steps, static_cast<double>(qp_it) / steps,
-              fallbacks);
+              to_string(method), to_string(formulation), steps, quantile(times_us, 0.5), quantile(times_us, 0.99),
+              quantile(prep_us, 0.5), quantile(feedback_us, 0.5), static_cast<double>(sqp_it) / steps,
+              static_cast<double>(qp_it) / steps, fallbacks);
 }
 
 void BM_NmpcSqpStep(benchmark::State& state) { run_steps(state, NmpcMethod::sqp); }
 void BM_NmpcRtiStep(benchmark::State& state) { run_steps(state, NmpcMethod::rti); }
+void BM_NmpcSqpStepSparseQp(benchmark::State& state) {
+  run_steps(state, NmpcMethod::sqp, NmpcQpFormulation::sparse);
+}
+void BM_NmpcRtiStepSparseQp(benchmark::State& state) {
+  run_steps(state, NmpcMethod::rti, NmpcQpFormulation::sparse);
+}
 
 // One linearisation of the 8 shooting intervals (RK4 + sensitivities), the
 // part of a step that does not depend on the QP solver.
@@ -148,6 +156,8 @@ void BM_NmpcShootingSensitivities(benchmark::State& state) {
 
 BENCHMARK(BM_NmpcSqpStep)->Unit(benchmark::kMicrosecond)->Iterations(400);
 BENCHMARK(BM_NmpcRtiStep)->Unit(benchmark::kMicrosecond)->Iterations(2000);
+BENCHMARK(BM_NmpcSqpStepSparseQp)->Unit(benchmark::kMicrosecond)->Iterations(400);
+BENCHMARK(BM_NmpcRtiStepSparseQp)->Unit(benchmark::kMicrosecond)->Iterations(2000);
 BENCHMARK(BM_NmpcShootingSensitivities)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
