@@ -5,6 +5,7 @@
 #include "vtvl/controller.hpp"
 #include "vtvl/pid_ff.hpp"
 #include "vtvl/errors.hpp"
+#include "vtvl/nmpc.hpp"
 #include "vtvl/scenario.hpp"
 #include "io/json_reader.hpp"
 
@@ -100,5 +101,25 @@ TEST(Loaders, BacklashInverseNeedsTheEkfsBacklash) {
     FAIL() << "accepted";
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("actuator_compensation.gimbal_backlash_inverse"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Loaders, ControllerQpFormulationIsOptional) {
+  const nlohmann::json paper = vtvl_test::read_json(paper_file("controller.json"));
+  EXPECT_EQ(parse_controller_json(paper.dump()).nmpc.qp_formulation, "condensed");  // absent: the default
+  for (const char* f : {"condensed", "sparse"}) {
+    nlohmann::json j = paper;
+    j["nmpc"]["solver"]["qp_formulation"] = f;
+    const ControllerParams c = parse_controller_json(j.dump());
+    EXPECT_EQ(c.nmpc.qp_formulation, f);
+    EXPECT_EQ(std::string(to_string(nmpc_settings(c.nmpc).qp_formulation)), f);
+  }
+  nlohmann::json j = paper;
+  j["nmpc"]["solver"]["qp_formulation"] = "dense";
+  try {
+    parse_controller_json(j.dump());
+    FAIL() << "qp_formulation \"dense\" accepted";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.key_path(), "nmpc.solver.qp_formulation");
   }
 }

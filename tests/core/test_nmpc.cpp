@@ -161,6 +161,88 @@ TEST(NmpcPrediction, SensitivityMatchesFiniteDifferences) {
   }
 }
 
+// The hand-written block Jacobians of the drag-free prediction model against
+// the forward-mode AD Jacobians of VehicleModel::jacobians, at random states
+// (attitudes anywhere, gimbal and throttle off trim) and with disturbances.
+TEST(NmpcPrediction, AnalyticJacobianMatchesAutoDiff) {
+  Paper p;
+  nmpc::Prediction pred;
+  pred.model = &p.model;
+  pred.mp = p.model.mass_properties(0.5 * p.vehicle.fuel_initial_kg);
+  pred.env.force_disturbance_ned_N = Vec3(3, -2, 5);
+  pred.env.moment_disturbance_body_Nm = Vec3(0.5, -0.2, 0.1);
+  std::mt19937 gen(11);
+  std::uniform_real_distribution<double> U(-1.0, 1.0);
+  for (int trial = 0; trial < 50; ++trial) {
+    State x;
+    for (int i = 0; i < kNx; ++i) x(i) = U(gen);
+    x.segment<4>(ix::q) *= 1.0 + 0.05 * U(gen);  // not exactly unit: the model must not assume it
+    x.segment<3>(ix::gimbal) *= 0.3;
+    x(ix::throttle) = 0.7 + 0.3 * U(gen);
+    const Input u(0.1 * U(gen), 0.2 * U(gen), 0.2 * U(gen), 0.75 + 0.2 * U(gen));
+    State dx_ad, dx_an;
+    StateMatrix A_ad, A_an;
+    InputMatrix B_ad, B_an;
+    p.model.jacobians(x, u, pred.mp, pred.env, dx_ad, A_ad, B_ad);
+    pred.analytic_jacobians(x, u, dx_an, A_an, B_an);
+    // Entry by entry, relative to each entry's own size.
+    auto rel = [](const auto& ref, const auto& got) {
+      return ((ref - got).cwiseAbs().array() / (1.0 + ref.cwiseAbs().array())).maxCoeff();
+    };
+    EXPECT_LT(rel(dx_ad, dx_an), 1e-10) << trial;
+    EXPECT_LT(rel(A_ad, A_an), 1e-10) << trial;
+    EXPECT_LT(rel(B_ad, B_an), 1e-10) << trial;
+    EXPECT_GT((A_ad.cwiseAbs().block<3, 4>(ix::vel, ix::q).maxCoeff()), 1.0);  // the blocks compared are not trivially zero
+  }
+}
+
+// The structured RK4 chain against the dense chain over the AD Jacobians
+// (the former implementation, written out here as the oracle).
+TEST(NmpcPrediction, StructuredSensitivityMatchesDenseAdChain) {
+  Paper p;
+  nmpc::Prediction pred;
+  pred.model = &p.model;
+  pred.mp = p.model.mass_properties(p.vehicle.fuel_initial_kg);
+  pred.env.moment_disturbance_body_Nm = Vec3(0.3, 0.1, -0.2);
+  std::mt19937 gen(5);
+  for (int trial = 0; trial < 10; ++trial) {
+    const State x = random_near_hover(p.model, p.mass, gen);
+    Input u = hover_input(p.model, p.mass);
+    u.head<3>() << 0.01 * trial, -0.03, 0.05;
+    State xn;
+    nmpc::Sens S;
+    pred.simulate_with_sensitivity(x, u, xn, S);
+    const double h = pred.sample_time_s / pred.substeps;
+    State xs = x, k1, k2, k3, k4, xt;
+    StateMatrix A;
+    InputMatrix B;
+    nmpc::Sens R, d1, d2, d3, d4;
+    R.setZero();
+    R.leftCols<kNx>().setIdentity();
+    for (int s = 0; s < pred.substeps; ++s) {
+      p.model.jacobians(xs, u, pred.mp, pred.env, k1, A, B);
+      d1 = A * R;
+      d1.rightCols<kNu>() += B;
+      xt = xs + 0.5 * h * k1;
+      p.model.jacobians(xt, u, pred.mp, pred.env, k2, A, B);
+      d2 = A * (R + 0.5 * h * d1);
+      d2.rightCols<kNu>() += B;
+      xt = xs + 0.5 * h * k2;
+      p.model.jacobians(xt, u, pred.mp, pred.env, k3, A, B);
+      d3 = A * (R + 0.5 * h * d2);
+      d3.rightCols<kNu>() += B;
+      xt = xs + h * k3;
+      p.model.jacobians(xt, u, pred.mp, pred.env, k4, A, B);
+      d4 = A * (R + h * d3);
+      d4.rightCols<kNu>() += B;
+      xs += (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+      R += (h / 6.0) * (d1 + 2.0 * d2 + 2.0 * d3 + d4);
+    }
+    EXPECT_LT((xs - xn).cwiseAbs().maxCoeff(), 1e-12) << trial;
+    EXPECT_LT(((R - S).cwiseAbs().array() / (1.0 + R.cwiseAbs().array())).maxCoeff(), 1e-10) << trial;
+  }
+}
+
 TEST(Nmpc, SettingsValidation) {
   Paper p;
   NmpcSettings s = p.settings();
@@ -185,14 +267,21 @@ TEST(Nmpc, SettingsValidation) {
   EXPECT_THROW(n.setup(p.vehicle, s), InputError);
 }
 
-TEST(Nmpc, ConvergesToKktToleranceFromRandomStatesNearHover) {
+void converges_from_random_states(NmpcQpFormulation formulation) {
   Paper p;
   NmpcSettings s = p.settings();
   s.max_sqp_iterations = 30;
+  s.qp_formulation = formulation;
   const Reference ref = step_reference(Vec3(0.2, -0.3, -0.5));
   Nmpc nmpc;
   nmpc.setup(p.vehicle, s, &ref);
-  EXPECT_EQ(nmpc.dims().num_variables, (8 + 1) * kNx + 2 * kNu + 1);
+  if (formulation == NmpcQpFormulation::sparse) {
+    EXPECT_EQ(nmpc.dims().num_variables, (8 + 1) * kNx + 2 * kNu + 1);
+    EXPECT_EQ(nmpc.dims().num_constraints, (8 + 1) * kNx + 2 * (kNu + 3) + 8 * 11 + 1);
+  } else {
+    EXPECT_EQ(nmpc.dims().num_variables, 2 * kNu + 1);
+    EXPECT_EQ(nmpc.dims().num_constraints, 2 * (kNu + 3) + 8 * 11 + 1);
+  }
   std::mt19937 gen(2024);
   for (int trial = 0; trial < 20; ++trial) {
     nmpc.reset();
@@ -218,6 +307,126 @@ TEST(Nmpc, ConvergesToKktToleranceFromRandomStatesNearHover) {
     }
     EXPECT_LT((nmpc.solution().x.col(0) - x0).cwiseAbs().maxCoeff(), 1e-9);
   }
+}
+
+TEST(Nmpc, ConvergesToKktToleranceFromRandomStatesNearHover) {
+  EXPECT_EQ(NmpcSettings{}.qp_formulation, NmpcQpFormulation::condensed);  // the default
+  converges_from_random_states(NmpcQpFormulation::condensed);
+}
+TEST(Nmpc, ConvergesToKktToleranceFromRandomStatesNearHoverSparseQp) {
+  converges_from_random_states(NmpcQpFormulation::sparse);
+}
+
+// The condensed and the sparse QP formulation take the same steps: the same
+// SQP iterates up to the QP tolerance, so the same command, iteration counts
+// and NLP KKT residual (full SQP from random states, several block lists; RTI
+// along a closed loop, where every step starts from the previous multipliers).
+TEST(Nmpc, CondensedAndSparseQpGiveTheSameStep) {
+  Paper p;
+  const Reference ref = step_reference(Vec3(0.3, -0.6, -1.0));
+  std::mt19937 gen(99);
+  double du_max = 0;
+  for (const std::vector<int>& blocks : {std::vector<int>{4, 2}, std::vector<int>(8, 1), std::vector<int>{3}}) {
+    NmpcSettings s = p.settings();
+    s.control_horizon_blocks = blocks;
+    s.max_sqp_iterations = 30;
+    Nmpc nc, ns;
+    s.qp_formulation = NmpcQpFormulation::condensed;
+    nc.setup(p.vehicle, s, &ref);
+    s.qp_formulation = NmpcQpFormulation::sparse;
+    ns.setup(p.vehicle, s, &ref);
+    for (int trial = 0; trial < 5; ++trial) {
+      nc.reset();
+      ns.reset();
+      const State x0 = random_near_hover(p.model, p.mass, gen);
+      Input u_prev = hover_input(p.model, p.mass);
+      u_prev.head<3>() << deg2rad(0.5), -deg2rad(1), deg2rad(1);
+      Input uc, us;
+      const NmpcStatus st = ns.step(0.0, x0, u_prev, p.mass, us);
+      ASSERT_TRUE(is_optimized(st)) << to_string(st);
+      ASSERT_EQ(nc.step(0.0, x0, u_prev, p.mass, uc), st);  // solved, or the same cap of 30 iterations
+      du_max = std::max(du_max, (uc - us).cwiseAbs().maxCoeff());
+      EXPECT_LT((uc - us).cwiseAbs().maxCoeff(), 1e-8) << "trial " << trial;
+      EXPECT_EQ(nc.info().sqp_iterations, ns.info().sqp_iterations) << "trial " << trial;
+      EXPECT_NEAR(nc.info().kkt_residual, ns.info().kkt_residual, 1e-8) << "trial " << trial;
+      if (st == NmpcStatus::solved) {
+        EXPECT_LE(nc.info().kkt_residual, 1e-6);
+      }
+      EXPECT_NEAR(nc.info().cost, ns.info().cost, 1e-8 * (1 + ns.info().cost));
+      EXPECT_LT((nc.solution().x - ns.solution().x).cwiseAbs().maxCoeff(), 1e-7) << "trial " << trial;
+    }
+  }
+  // RTI along a closed loop on the prediction model, both fed the same state.
+  NmpcSettings s = p.settings();
+  s.method = NmpcMethod::rti;
+  Nmpc nc, ns;
+  s.qp_formulation = NmpcQpFormulation::condensed;
+  nc.setup(p.vehicle, s, &ref);
+  s.qp_formulation = NmpcQpFormulation::sparse;
+  ns.setup(p.vehicle, s, &ref);
+  nmpc::Prediction plant;
+  plant.model = &p.model;
+  plant.mp = p.model.mass_properties(p.model.fuel_for_mass(p.mass));
+  State x = p.model.hover_state(p.mass);
+  Input u = hover_input(p.model, p.mass);
+  for (int k = 0; k < 30; ++k) {
+    Input uc, us;
+    ASSERT_EQ(nc.step(0.1 * k, x, u, p.mass, uc), NmpcStatus::rti_step);
+    ASSERT_EQ(ns.step(0.1 * k, x, u, p.mass, us), NmpcStatus::rti_step);
+    du_max = std::max(du_max, (uc - us).cwiseAbs().maxCoeff());
+    EXPECT_LT((uc - us).cwiseAbs().maxCoeff(), 1e-8) << "step " << k;
+    EXPECT_NEAR(nc.info().kkt_residual, ns.info().kkt_residual, 1e-8 * (1 + ns.info().kkt_residual)) << "step " << k;
+    u = us;
+    State xn;
+    plant.simulate(x, u, xn);
+    x = xn;
+  }
+  std::printf("condensed vs sparse QP: largest difference of u_0 %.2e\n", du_max);
+}
+
+// The QP warm start changes the interior-point path only: along a closed
+// loop, SQP and RTI with warm-started QPs give the commands of fresh-start
+// QPs (to the QP tolerance) and converge to the same KKT tolerance.
+TEST(Nmpc, QpWarmStartGivesTheSameCommands) {
+  Paper p;
+  const Reference ref = step_reference(Vec3(0, -1, -3));
+  double du_max = 0;
+  long its_warm = 0, its_fresh = 0;
+  for (const NmpcMethod method : {NmpcMethod::sqp, NmpcMethod::rti}) {
+    NmpcSettings s = p.settings();
+    s.method = method;
+    Nmpc warm, fresh;
+    EXPECT_GT(s.qp_warm_start_shift, 0.0);  // on by default
+    warm.setup(p.vehicle, s, &ref);
+    s.qp_warm_start_shift = 0;
+    fresh.setup(p.vehicle, s, &ref);
+    nmpc::Prediction plant;
+    plant.model = &p.model;
+    plant.mp = p.model.mass_properties(p.model.fuel_for_mass(p.mass));
+    State x = p.model.hover_state(p.mass);
+    Input u = hover_input(p.model, p.mass);
+    for (int k = 0; k < 40; ++k) {
+      Input uw, uf;
+      const NmpcStatus sw = warm.step(0.1 * k, x, u, p.mass, uw);
+      const NmpcStatus sf = fresh.step(0.1 * k, x, u, p.mass, uf);
+      ASSERT_TRUE(is_optimized(sw)) << k;
+      EXPECT_EQ(sw, sf) << k;
+      if (sw == NmpcStatus::solved) {
+        EXPECT_LE(warm.info().kkt_residual, s.tolerance);
+      }
+      EXPECT_EQ(warm.info().qp_warm_fallbacks, 0) << k;
+      EXPECT_LT((uw - uf).cwiseAbs().maxCoeff(), 1e-7) << to_string(method) << " step " << k;
+      du_max = std::max(du_max, (uw - uf).cwiseAbs().maxCoeff());
+      its_warm += warm.info().qp_iterations;
+      its_fresh += fresh.info().qp_iterations;
+      u = uf;
+      State xn;
+      plant.simulate(x, u, xn);
+      x = xn;
+    }
+  }
+  std::printf("QP warm start: largest difference of u_0 %.2e, IPM iterations %ld (fresh starts %ld)\n", du_max,
+              its_warm, its_fresh);
 }
 
 TEST(Nmpc, MoveBlocking) {
@@ -255,44 +464,47 @@ TEST(Nmpc, MoveBlocking) {
 
 TEST(Nmpc, StepDoesNotAllocate) {
   Paper p;
-  for (const NmpcMethod method : {NmpcMethod::sqp, NmpcMethod::rti}) {
-    NmpcSettings s = p.settings();
-    s.method = method;
-    const Reference ref = step_reference(Vec3(0, -1, -3));
-    Nmpc nmpc;
-    g_mallocs = 0;
-    g_count_mallocs = true;
-    nmpc.setup(p.vehicle, s, &ref);
-    g_count_mallocs = false;
-    EXPECT_GT(g_mallocs.load(), 0);  // the counter works: setup allocates
-    nmpc::Prediction pred;
-    pred.model = &p.model;
-    pred.mp = p.model.mass_properties(p.model.fuel_for_mass(p.mass));
-    State x = p.model.hover_state(p.mass);
-    Input u = hover_input(p.model, p.mass);
-    for (int k = 0; k < 6; ++k) {
+  for (const NmpcQpFormulation formulation : {NmpcQpFormulation::condensed, NmpcQpFormulation::sparse}) {
+    for (const NmpcMethod method : {NmpcMethod::sqp, NmpcMethod::rti}) {
+      NmpcSettings s = p.settings();
+      s.method = method;
+      s.qp_formulation = formulation;
+      const Reference ref = step_reference(Vec3(0, -1, -3));
+      Nmpc nmpc;
+      g_mallocs = 0;
+      g_count_mallocs = true;
+      nmpc.setup(p.vehicle, s, &ref);
+      g_count_mallocs = false;
+      EXPECT_GT(g_mallocs.load(), 0);  // the counter works: setup allocates
+      nmpc::Prediction pred;
+      pred.model = &p.model;
+      pred.mp = p.model.mass_properties(p.model.fuel_for_mass(p.mass));
+      State x = p.model.hover_state(p.mass);
+      Input u = hover_input(p.model, p.mass);
+      for (int k = 0; k < 6; ++k) {
+        Input un;
+        g_mallocs = 0;
+        g_count_mallocs = true;
+        nmpc.step(0.1 * k, x, u, p.mass, un);
+        if (method == NmpcMethod::rti) nmpc.prepare(0.1 * (k + 1), p.mass);
+        g_count_mallocs = false;
+        EXPECT_EQ(g_mallocs.load(), 0) << to_string(method) << " " << to_string(formulation) << " step " << k;
+        EXPECT_TRUE(is_optimized(nmpc.info().status));
+        u = un;
+        State xn;
+        pred.simulate(x, u, xn);
+        x = xn;
+      }
+      // The failure path allocates nothing either.
+      State bad = x;
+      bad(ix::vel) = NAN;
       Input un;
       g_mallocs = 0;
       g_count_mallocs = true;
-      nmpc.step(0.1 * k, x, u, p.mass, un);
-      if (method == NmpcMethod::rti) nmpc.prepare(0.1 * (k + 1), p.mass);
+      nmpc.step(1.0, bad, u, p.mass, un);
       g_count_mallocs = false;
-      EXPECT_EQ(g_mallocs.load(), 0) << to_string(method) << " step " << k;
-      EXPECT_TRUE(is_optimized(nmpc.info().status));
-      u = un;
-      State xn;
-      pred.simulate(x, u, xn);
-      x = xn;
+      EXPECT_EQ(g_mallocs.load(), 0);
     }
-    // The failure path allocates nothing either.
-    State bad = x;
-    bad(ix::vel) = NAN;
-    Input un;
-    g_mallocs = 0;
-    g_count_mallocs = true;
-    nmpc.step(1.0, bad, u, p.mass, un);
-    g_count_mallocs = false;
-    EXPECT_EQ(g_mallocs.load(), 0);
   }
 }
 

@@ -1,6 +1,7 @@
 // The NMPC of paper section 3 (Table 1): a multiple-shooting optimal control
 // problem solved by SQP with a Gauss-Newton Hessian, each QP by the sparse
-// interior-point QpSolver on the uncondensed (sparse) structure.
+// interior-point QpSolver (SuiteSparse LDL' of its KKT system), posed either
+// condensed (default) or on the uncondensed (sparse) structure.
 //
 // Optimal control problem (Ts = sample_time_s, N = horizon):
 //
@@ -29,7 +30,9 @@
 // inertia are those of the mass given to the step (mass_properties(
 // fuel_for_mass(mass))), held over the horizon. The sensitivities dF/dx,
 // dF/du are the exact derivatives of the RK4 map, chained through the stages
-// from the AD Jacobians of the model.
+// from the model's stage Jacobians: written out by hand in their block
+// structure (checked against the AD Jacobians of VehicleModel::jacobians),
+// only nonzero blocks multiplied, the constant p/v columns not propagated.
 //
 // Move blocking: control_horizon_blocks [n_0, n_1, ...] (sum <= N) makes
 // u_k constant on each block; the last block extends to step N - 1. [4, 2]:
@@ -40,18 +43,34 @@
 // reference is the reference's own velocity d p_r/dt (default, consistent with
 // the position ramp) or zero (VelocityReference::zero).
 //
-// Attitude parametrisation: the QP variables are the full 21-state including
+// Attitude parametrisation: the states are the full 21-state including
 // the 4 quaternion components. The quaternion norm is fixed by the shooting
 // equalities (x_0 given), so the QP stays well posed; RK4 lets the norm drift
 // by O(h^4) over the 0.8 s horizon, which is tolerated (no renormalisation in
 // the prediction, so F stays smooth and its sensitivities exact).
+//
+// QP formulation (qp_formulation): `sparse` is the multiple-shooting QP over
+// x_0..x_N, the blocked inputs and eps, in delta form around the iterate
+// (rows: initial value, shooting, input box, gimbal rate, soft outputs, eps >= 0).
+// `condensed` (default) eliminates the states with the linearised shooting
+// equations, dx_0 = x_hat - x_0, dx_{k+1} = A_k dx_k + B_k dU_b(k) + d_k, so
+// the QP has only the blocked input steps and d eps (2 x 4 + 1 = 9 variables,
+// 103 rows for Table 1) with a dense reduced Hessian; its rows are the sparse
+// QP's rows from the input box on, the shooting multipliers come back by the
+// backward recursion of the sparse QP's stationarity in dx_k, and the
+// expanded step and multipliers solve the sparse QP, so the merit function and
+// the NLP KKT residual below are computed identically for both. Each QP is
+// warm-started (QpSolver::solve_warm) from the iterate's multipliers when it
+// has them (the shifted plan, the last SQP iteration), falling back to the
+// fresh Mehrotra start if that does not converge (qp_warm_start_shift).
 //
 // Solver: SQP with Gauss-Newton Hessian (constant, since y and u enter the
 // cost linearly), l1 merit line search (Armijo backtracking), warm start by
 // shifting the last plan, termination on the NLP KKT residual (infinity norm
 // of stationarity, constraint violation and complementarity). RTI mode: one QP
 // per step with a full step, split into prepare() (shift + linearise at the
-// predicted trajectory) and feedback() (embed x_hat and u_prev, solve one QP).
+// predicted trajectory; condensed: also G_k, the reduced Hessian and the
+// constraint matrix) and feedback() (embed x_hat and u_prev, solve one QP).
 // A failed step never returns garbage: the command is then the shifted previous
 // plan, else hover trim, clipped to the bounds, and the status says so.
 //
@@ -74,6 +93,13 @@ enum class NmpcMethod {
 };
 const char* to_string(NmpcMethod m);
 
+// How each SQP iteration's QP is posed to the QpSolver (same solution either way).
+enum class NmpcQpFormulation {
+  condensed,  // states eliminated through the linearised shooting equations: blocked inputs + slack only
+  sparse,     // the multiple-shooting QP over all states, blocked inputs and the slack
+};
+const char* to_string(NmpcQpFormulation f);
+
 enum class NmpcVelocityReference {
   reference,  // v_r = d p_r / dt of the scenario reference
   zero,       // v_r = 0
@@ -95,6 +121,12 @@ struct NmpcSettings {
   double prediction_gravity_m_s2 = kStandardGravity;  // flat-Earth gravity of the prediction model [m/s^2]
   int rk4_substeps = 4;                             // RK4 substeps per sample [-]
   NmpcMethod method = NmpcMethod::sqp;              // full SQP or RTI
+  NmpcQpFormulation qp_formulation = NmpcQpFormulation::condensed;  // QP posed condensed or sparse
+  // QP warm start (QpSolver::solve_warm) from the multipliers of the iterate
+  // (shifted plan, or the last SQP iteration) with slacks and multipliers
+  // kept this far inside; 0 = every QP from Mehrotra's fresh start. A warm
+  // start that fails falls back to the fresh one.
+  double qp_warm_start_shift = 1e-4;
   int max_sqp_iterations = 10;                      // SQP iteration cap per step [-]
   double tolerance = 1e-6;                          // KKT residual for convergence (inf-norm)
   bool warm_start = true;                           // shift the last plan (else cold start from hover trim)
@@ -122,8 +154,10 @@ struct NmpcDims {
   int ny = kNy;             // tracked outputs per stage
   int horizon = 0;          // N
   int blocks = 0;           // free input moves (move-blocking blocks)
-  int num_variables = 0;    // QP variables: (N+1) nx + blocks nu + 1 slack
-  int num_constraints = 0;  // QP rows: initial value, shooting, input, rate, soft-output, slack
+  // Of the QP given to the QpSolver (qp_formulation):
+  int num_variables = 0;    // sparse: (N+1) nx + blocks nu + 1 slack; condensed: blocks nu + 1
+  int num_constraints = 0;  // sparse: initial value, shooting, input, rate, soft-output, slack rows;
+                            // condensed: input, rate, soft-output, slack rows
   int a_nonzeros = 0;       // structural nonzeros of the constraint matrix
   int p_nonzeros = 0;       // nonzeros of the upper triangle of the Hessian
 };
@@ -155,6 +189,7 @@ struct NmpcInfo {
   QpStatus last_qp_status = QpStatus::invalid_input;       // status of the last QP solved
   int sqp_iterations = 0;                                  // QPs solved (SQP iterations) this step
   int qp_iterations = 0;                                   // interior-point iterations, summed
+  int qp_warm_fallbacks = 0;                               // warm-started QPs that fell back to the fresh start
   double kkt_residual = 0;                                 // NLP KKT residual at the returned iterate (inf-norm)
   double stationarity = 0;                                 // ||grad L||_inf at the returned iterate
   double constraint_violation = 0;                         // max violation of equalities and bounds

@@ -53,6 +53,7 @@ void Nmpc::Impl::initial_guess(bool use_plan) {
     for (int b = 0; b < lay.nb; ++b) U.col(b) = Uplan.col(lay.block_start[b]);
     eps = eps_plan;
     y = yplan;
+    qp_warm = true;
     X.col(0) = xhat;
     pred.simulate(X.col(N - 1), U.col(lay.block_of[N - 1]), xn);
     X.col(N) = xn;
@@ -65,20 +66,21 @@ void Nmpc::Impl::initial_guess(bool use_plan) {
     }
     eps = 0;
     y.setZero();
+    qp_warm = false;
   }
 }
 
 void Nmpc::Impl::linearise() {
   State xn;
-  nmpc::Sens S;
   for (int k = 0; k < lay.N; ++k) {
-    pred.simulate_with_sensitivity(X.col(k), U.col(lay.block_of[k]), xn, S);
+    pred.simulate_with_sensitivity(X.col(k), U.col(lay.block_of[k]), xn, S[k]);
     D.col(k) = xn - X.col(k + 1);
-    lay.set_sensitivity(k, S);
+    lay.set_sensitivity(k, S[k]);
     const int r0 = lay.row_dyn + k * kNx;
     l.segment<kNx>(r0) = -D.col(k);
     u.segment<kNx>(r0) = -D.col(k);
   }
+  if (condensed()) cond.condense_matrices(lay, S);  // depends on the sensitivities only (RTI: preparation)
 }
 
 void Nmpc::Impl::build_vectors() {

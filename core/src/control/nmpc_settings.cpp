@@ -32,6 +32,14 @@ const char* to_string(NmpcMethod m) {
   return "unknown";
 }
 
+const char* to_string(NmpcQpFormulation f) {
+  switch (f) {
+    case NmpcQpFormulation::condensed: return "condensed";
+    case NmpcQpFormulation::sparse: return "sparse";
+  }
+  return "unknown";
+}
+
 const char* to_string(NmpcStatus s) {
   switch (s) {
     case NmpcStatus::solved: return "solved";
@@ -110,6 +118,7 @@ void NmpcSettings::validate() const {
   if (max_sqp_iterations < 1 || max_sqp_iterations > 1000) bad("solver.max_sqp_iterations", "must be in [1, 1000]");
   if (!std::isfinite(tolerance) || tolerance <= 0) bad("solver.tolerance", "must be finite and > 0");
   if (!std::isfinite(max_solve_time_s) || max_solve_time_s < 0) bad("max_solve_time_s", "must be finite and >= 0");
+  if (!(qp_warm_start_shift >= 0 && qp_warm_start_shift <= 1)) bad("qp_warm_start_shift", "must be in [0, 1]");
   if (!(armijo > 0 && armijo < 0.5)) bad("armijo", "must be in (0, 0.5)");
   if (!(backtrack > 0 && backtrack < 1)) bad("backtrack", "must be in (0, 1)");
   if (!(step_min > 0 && step_min <= 1)) bad("step_min", "must be in (0, 1]");
@@ -151,6 +160,13 @@ NmpcSettings nmpc_settings(const NmpcConfig& c) {
     s.method = NmpcMethod::rti;
   } else {
     bad("solver.method", "must be \"sqp\" or \"rti\"");
+  }
+  if (c.qp_formulation == "condensed") {
+    s.qp_formulation = NmpcQpFormulation::condensed;
+  } else if (c.qp_formulation == "sparse") {
+    s.qp_formulation = NmpcQpFormulation::sparse;
+  } else {
+    bad("solver.qp_formulation", "must be \"condensed\" or \"sparse\"");
   }
   s.max_sqp_iterations = c.max_sqp_iterations;
   s.tolerance = c.tolerance;

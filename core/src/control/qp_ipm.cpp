@@ -27,15 +27,16 @@ void Ipm::setup(const QpData* d, KktMatrix* K, KktBackend* backend, const QpSett
   set_ = settings;
   n_ = d->n;
   m_ = d->m;
-  for (auto* v : {&x_, &dx_, &rd_, &px_, &aty_, &cert_n_}) v->assign(n_, 0.0);
+  for (auto* v : {&x_, &dx_, &rd_, &px_, &aty_, &cert_n_, &pdiag_}) v->assign(n_, 0.0);
   for (auto* v : {&y_, &sl_, &su_, &zl_, &zu_, &dy_, &dsl_, &dsu_, &dzl_, &dzu_, &asl_, &asu_, &azl_, &azu_, &rpl_,
                   &rpu_, &ax_, &adx_, &winv_, &cert_m_})
     v->assign(m_, 0.0);
   for (auto* v : {&rhs_, &sol_, &res_, &best_, &tmp_, &reg_}) v->assign(n_ + m_, 0.0);
 }
 
-// Regularised KKT values. initial: W = I on inequality rows (least-squares start).
-void Ipm::fill_kkt(bool initial) {
+// The parts of K fixed during a solve: P and A (free rows zeroed). Keeps the
+// (1,1) diagonal without regularisation for fill_kkt.
+void Ipm::fill_kkt_constant() {
   std::vector<double>& val = K_->val;
   std::fill(val.begin(), val.end(), 0.0);
   for (size_t k = 0; k < d_->p_val.size(); ++k) {
@@ -48,7 +49,16 @@ void Ipm::fill_kkt(bool initial) {
       val[K_->a_lower[k]] += v;
       val[K_->a_upper[k]] += v;
     }
-    val[K_->diag[j]] += rho_;
+    pdiag_[j] = val[K_->diag[j]];
+  }
+}
+
+// Regularised KKT values: the diagonal over fill_kkt_constant's part.
+// initial: W = I on inequality rows (least-squares start).
+void Ipm::fill_kkt(bool initial) {
+  std::vector<double>& val = K_->val;
+  for (int j = 0; j < n_; ++j) {
+    val[K_->diag[j]] = pdiag_[j] + rho_;
     reg_[j] = rho_;
   }
   for (int i = 0; i < m_; ++i) {
@@ -109,6 +119,7 @@ void Ipm::solve_refined() {
 }
 
 void Ipm::initial_point() {
+  fill_kkt_constant();
   rho_ = set_->reg_primal;
   delta_ = set_->reg_dual;
   for (int j = 0; j < n_; ++j) rhs_[j] = -d_->q[j];
@@ -384,10 +395,39 @@ void Ipm::unscale(QpSolution& sol) const {
   for (int i = 0; i < m_; ++i) sol.y[i] = d_->E[i] * y_[i] / d_->c;
 }
 
-QpStatus Ipm::run(QpInfo& info, QpSolution& sol) {
+// Warm start from an unscaled guess (x0, y0): slacks from A x0, multipliers
+// from y0, both kept at least theta inside the positive orthant.
+void Ipm::warm_point(const double* x0, const double* y0, double theta) {
+  fill_kkt_constant();
+  rho_ = set_->reg_primal;
+  delta_ = set_->reg_dual;
+  for (int j = 0; j < n_; ++j) x_[j] = x0[j] / d_->D[j];
+  d_->a_mul(x_.data(), ax_.data());
+  for (int i = 0; i < m_; ++i) {
+    const RowType t = d_->type[i];
+    const double yi = y0[i] * d_->c / d_->E[i];
+    sl_[i] = su_[i] = zl_[i] = zu_[i] = 0.0;
+    if (has_lower(t)) {
+      sl_[i] = std::max(ax_[i] - d_->l[i], theta);
+      zl_[i] = std::max(-yi, theta);
+    }
+    if (has_upper(t)) {
+      su_[i] = std::max(d_->u[i] - ax_[i], theta);
+      zu_[i] = std::max(yi, theta);
+    }
+    y_[i] = t == RowType::free ? 0.0 : (t == RowType::equality ? yi : zu_[i] - zl_[i]);
+  }
+}
+
+QpStatus Ipm::run(QpInfo& info, QpSolution& sol, const double* x0, const double* y0, double theta, int max_iter) {
+  if (max_iter <= 0) max_iter = set_->max_iter;
   n_pairs_ = 0;
   for (int i = 0; i < m_; ++i) n_pairs_ += (has_lower(d_->type[i]) ? 1 : 0) + (has_upper(d_->type[i]) ? 1 : 0);
-  initial_point();
+  if (x0 != nullptr && y0 != nullptr) {
+    warm_point(x0, y0, theta);
+  } else {
+    initial_point();
+  }
   info = QpInfo{};
   QpStatus status = QpStatus::max_iter;
   int it = 0;
@@ -405,7 +445,7 @@ QpStatus Ipm::run(QpInfo& info, QpSolution& sol) {
       status = QpStatus::solved;
       break;
     }
-    if (it >= set_->max_iter) break;
+    if (it >= max_iter) break;
     for (int i = 0; i < m_; ++i) {
       const RowType t = d_->type[i];
       double w = 0.0;

@@ -20,13 +20,18 @@ class Ipm {
  public:
   // Allocates the workspace for the sizes of d; keeps the pointers.
   void setup(const QpData* d, KktMatrix* K, KktBackend* backend, const QpSettings* settings);
-  // Solves from a fresh starting point and writes the unscaled solution.
-  QpStatus run(QpInfo& info, QpSolution& sol);
+  // Solves from a fresh starting point, or warm from the unscaled guess
+  // (x0, y0) pushed theta into the interior, and writes the unscaled
+  // solution. max_iter > 0 overrides the settings' iteration cap.
+  QpStatus run(QpInfo& info, QpSolution& sol, const double* x0 = nullptr, const double* y0 = nullptr,
+               double theta = 0.0, int max_iter = 0);
 
  private:
   void initial_point();
+  void warm_point(const double* x0, const double* y0, double theta);
   void residuals();
   bool converged(QpInfo& info);
+  void fill_kkt_constant();
   void fill_kkt(bool initial);
   bool factor(bool initial);
   void solve_refined();
@@ -55,6 +60,7 @@ class Ipm {
   std::vector<double> px_, ax_, aty_, adx_, winv_;          // products and 1/W
   std::vector<double> rhs_, sol_, res_, best_, tmp_, reg_;  // KKT right-hand side, solution, refinement work
   std::vector<double> cert_n_, cert_m_;                     // infeasibility certificate work
+  std::vector<double> pdiag_;                               // diagonal of the (1,1) block of K without rho
 };
 
 }  // namespace vtvl::qp
