@@ -491,7 +491,8 @@ def main(args) -> int:
 def register(sub) -> None:
     p = sub.add_parser("regress", help="run CI regression jobs and compare with their baselines")
     p.add_argument("jobs", nargs="*", help="job files (default: every job in the jobs folder)")
-    p.add_argument("--jobs-dir", default=None, help="folder of jobs (default: jobs/regression)")
+    p.add_argument("--jobs-dir", default=None, help="folder of jobs (default: jobs/regression); every *.json directly in "
+                   "it is a job: keep traces, studies and controller files in subfolders")
     p.add_argument("--update-baseline", action="store_true", help="rewrite the baselines with what runs now")
     p.add_argument("--reason", default=None, help="why the baseline changes (required with --update-baseline)")
     p.add_argument("--junit", default=None, help="write JUnit XML here")
