@@ -47,16 +47,25 @@ def references(scenario_text, t, N, Ts):
     return ref
 
 
-def stats(name, times_s, extra=""):
+def stats(name, times_s, extra="", quiet=False):
     a = 1e3 * np.asarray(times_s)
-    print(f"{name:<34s} median {np.median(a):8.3f} ms   p99 {np.percentile(a, 99):8.3f} ms   n={len(a)} {extra}")
-    return float(np.median(a))
+    if not quiet:
+        print(f"{name:<34s} median {np.median(a):8.3f} ms   p99 {np.percentile(a, 99):8.3f} ms   n={len(a)} {extra}")
+    return {"median_s": float(np.median(a)) / 1e3, "p99_s": float(np.percentile(a, 99)) / 1e3, "steps": len(a)}
 
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--steps", type=int, default=100)
     args = ap.parse_args()
+    results = compare(args.steps)
+    print()
+    for k, v in results["ratios"].items():
+        print(f"ratio {k} (median): {v:.1f}")
+
+
+def compare(steps: int = 100, quiet: bool = False) -> dict:
+    """Per-step times {solver: {median_s, p99_s, steps}} and the median ratios, all from this one run."""
 
     vpath, cpath, spath = default_path("vehicle"), default_path("controller"), default_path("scenario")
     scen_text, _, _ = read_json_source(spath, "scenario")
@@ -70,7 +79,7 @@ def main():
     x = np.asarray(v.hover_state(mass), float)
     u = np.array([0, 0, 0, P.u_hover])
     run = []
-    for k in range(args.steps + 1):
+    for k in range(steps + 1):
         ref = references(scen_text, k * Ts, N, Ts)
         run.append((x.copy(), u.copy(), ref))
         un, rep = ours.solve_with_reference(x, ref, u, mass)
@@ -87,7 +96,7 @@ def main():
                 times.append(rep["solve_time_s"])
                 its.append(rep["sqp_iterations"])
         results[f"ours_{method}"] = stats(f"ours {method.upper()} (C++ internal timer)", times,
-                                          f"SQP it/step {np.mean(its):.2f}")
+                                          f"SQP it/step {np.mean(its):.2f}", quiet)
 
     # CasADi: one parametric NLP, warm-started along the run.
     x0s = ca.SX.sym("x0", 21)
@@ -126,13 +135,14 @@ def main():
             if i > 0:
                 times.append(solver.stats().get("t_wall_total", dt))
                 u0_err.append(np.max(np.abs(z[21 * (N + 1):21 * (N + 1) + 4] - u_ours)))
-        results[name] = stats(name, times, f"max |u0 - ours SQP| {np.max(u0_err):.1e}")
+        results[name] = stats(name, times, f"max |u0 - ours SQP| {np.max(u0_err):.1e}", quiet)
+        results[name]["max_u0_difference"] = float(np.max(u0_err))
 
-    print()
-    for k in ("casadi IPOPT", "casadi sqpmethod+qrqp GN full"):
-        print(f"ratio {k} / ours SQP (median): {results[k] / results['ours_sqp']:.1f}")
-    print(f"ratio casadi sqpmethod+qrqp GN 1 it / ours RTI (median): "
-          f"{results['casadi sqpmethod+qrqp GN 1 it'] / results['ours_rti']:.1f}")
+    med = {k: v["median_s"] for k, v in results.items()}
+    ratios = {"casadi IPOPT / ours SQP": med["casadi IPOPT"] / med["ours_sqp"],
+              "casadi sqpmethod+qrqp GN full / ours SQP": med["casadi sqpmethod+qrqp GN full"] / med["ours_sqp"],
+              "casadi sqpmethod+qrqp GN 1 it / ours RTI": med["casadi sqpmethod+qrqp GN 1 it"] / med["ours_rti"]}
+    return {"solvers": results, "ratios": ratios, "casadi_version": ca.__version__}
 
 
 if __name__ == "__main__":

@@ -52,7 +52,7 @@ def machine() -> str:
 
 # ---------------------------------------------------------------------------------------------- 1. REST
 
-def bench_rest(requests: int, clients: int) -> None:
+def bench_rest(requests: int, clients: int) -> dict:
     import httpx
     from e2e_helpers import Cluster
     from service_helpers import run_worker_inline, study
@@ -94,19 +94,42 @@ def bench_rest(requests: int, clients: int) -> None:
     print(f"REST GET /v1/studies/{{id}}: {len(lat)} requests, {clients} keep-alive loopback clients: "
           f"p50 {pct(lat, 50) * 1e3:.2f} ms, p99 {pct(lat, 99) * 1e3:.2f} ms, max {max(lat) * 1e3:.1f} ms, "
           f"{len(lat) / wall:.0f} requests/s")
+    return {"requests": len(lat), "clients": clients, "p50_s": pct(lat, 50), "p99_s": pct(lat, 99), "max_s": max(lat),
+            "requests_per_s": len(lat) / wall}
 
 
 # ---------------------------------------------------------------------------------------------- 2. LCM -> SSE
 
-def bench_lcm(n: int) -> None:
+LCM_RESULT = "VTVL_BENCH_LCM_RESULT "
+
+
+def bench_lcm(n: int) -> dict:
+    """LCM -> SSE delays ({"skipped": why} when `unshare -n` is not available)."""
     if os.environ.get("VTVL_BENCH_NETNS") != "1":
+        import shutil
+        if shutil.which("unshare") is None:
+            why = "`unshare` is not installed (util-linux), so multicast cannot be kept in a namespace"
+            print(f"LCM -> SSE: skipped ({why})")
+            return {"skipped": why}
         if os.geteuid() != 0:
-            print("LCM -> SSE: skipped (needs root for `unshare -n`, so that multicast stays in a namespace)")
-            return
+            why = "needs root for `unshare -n`, so that multicast stays in a namespace"
+            print(f"LCM -> SSE: skipped ({why})")
+            return {"skipped": why}
         setup = "ip link set lo up && ip link set lo multicast on && ip route add 224.0.0.0/4 dev lo"
-        subprocess.run(["unshare", "-n", "sh", "-c", f'{setup} && exec "$0" "$1" --only lcm --events "$2"',
-                        sys.executable, __file__, str(n)], env={**os.environ, "VTVL_BENCH_NETNS": "1"}, check=False)
-        return
+        r = subprocess.run(["unshare", "-n", "sh", "-c", f'{setup} && exec "$0" "$1" --only lcm --events "$2"',
+                            sys.executable, __file__, str(n)], env={**os.environ, "VTVL_BENCH_NETNS": "1"},
+                           check=False, capture_output=True, text=True)
+        result = None
+        for line in r.stdout.splitlines():
+            if line.startswith(LCM_RESULT):
+                result = json.loads(line[len(LCM_RESULT):])
+            else:
+                print(line)
+        if result is None:
+            why = f"`unshare -n` run failed (exit {r.returncode}): {(r.stderr.strip().splitlines() or ['?'])[-1]}"
+            print(f"LCM -> SSE: skipped ({why})")
+            return {"skipped": why}
+        return result
     from e2e_helpers import LCM_URL, Cluster, wait_for
     from service_helpers import study
     from vtvl.progress_lcm import Publisher
@@ -153,6 +176,11 @@ def bench_lcm(n: int) -> None:
     print(f"LCM publish -> SSE receive: {len(delays)} of {n} events relayed live "
           f"({n - len(delays)} came from the store): p50 {pct(delays, 50):.2f} ms, p99 {pct(delays, 99):.2f} ms "
           f"(publish -> service LCM thread: p50 {pct(relay, 50):.2f} ms)")
+    result = {"events": n, "relayed_live": len(delays)}
+    if delays:
+        result.update({"p50_s": pct(delays, 50) / 1e3, "p99_s": pct(delays, 99) / 1e3})
+    print(LCM_RESULT + json.dumps(result))
+    return result
 
 
 # ---------------------------------------------------------------------------------------------- 3. store throughput

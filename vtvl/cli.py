@@ -120,12 +120,13 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     sim.set_defaults(func=cmd_simulate)
 
-    from vtvl import regress
+    from vtvl import bench, regress
     from vtvl.study.cli import register as register_study
     from vtvl.worker import register as register_worker
     from vtvl.service.cli import register as register_serve
     from vtvl.validation.cli import register as register_validation
     regress.register(sub)
+    bench.register(sub)
     register_study(sub)
     register_worker(sub)
     register_serve(sub)
