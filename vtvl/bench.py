@@ -268,15 +268,15 @@ def header(m: dict) -> str:
 
 def print_table(doc: dict, file=sys.stdout) -> None:
     print(header(doc["machine"]), file=file)
-    print(f"{'item':<66} {'median':>12} {'p99':>12} {'rate':>12}", file=file)
+    print(f"{'item':<72} {'median':>12} {'p99':>12} {'rate':>12}", file=file)
     for r in doc["rows"]:
         if "error" in r:
-            print(f"{r['item']:<66} failed: {r['error'][:80]}", file=file)
+            print(f"{r['item']:<72} failed: {r['error'][:80]}", file=file)
         elif "skipped" in r:
-            print(f"{r['item']:<66} skipped: {r['skipped']}", file=file)
+            print(f"{r['item']:<72} skipped: {r['skipped']}", file=file)
         else:
             rate = f"{r['per_second']:.4g}/s" if "per_second" in r else ""
-            print(f"{r['item']:<66} {fmt(r['median'], r['unit']):>12} {fmt(r.get('p99'), r['unit']):>12} {rate:>12}",
+            print(f"{r['item']:<72} {fmt(r['median'], r['unit']):>12} {fmt(r.get('p99'), r['unit']):>12} {rate:>12}",
                   file=file)
 
 
@@ -345,7 +345,7 @@ def print_compare(a: dict, b: dict, name_a: str, name_b: str, file=sys.stdout) -
     print(f"A: {name_a} - {header(a['machine'])}, {a.get('time', '?')}", file=file)
     print(f"B: {name_b} - {header(b['machine'])}, {b.get('time', '?')}", file=file)
     print("ratio = B / A (times: below 1 is faster; rates: above 1 is faster)", file=file)
-    print(f"{'item':<66} {'A median':>12} {'B median':>12} {'ratio':>7} {'A p99':>12} {'B p99':>12} {'ratio':>7}",
+    print(f"{'item':<72} {'A median':>12} {'B median':>12} {'ratio':>7} {'A p99':>12} {'B p99':>12} {'ratio':>7}",
           file=file)
 
     def cell(r, stat, unit):
@@ -360,7 +360,7 @@ def print_compare(a: dict, b: dict, name_a: str, name_b: str, file=sys.stdout) -
     for row in compare_results(a, b):
         unit = row["unit"] or ""
         ratios = [f"{row[f'{s}_ratio']:.3f}" if row[f"{s}_ratio"] is not None else "" for s in ("median", "p99")]
-        print(f"{row['item']:<66} {cell(row['a'], 'median', unit):>12} {cell(row['b'], 'median', unit):>12} "
+        print(f"{row['item']:<72} {cell(row['a'], 'median', unit):>12} {cell(row['b'], 'median', unit):>12} "
               f"{ratios[0]:>7} {cell(row['a'], 'p99', unit):>12} {cell(row['b'], 'p99', unit):>12} {ratios[1]:>7}",
               file=file)
 
