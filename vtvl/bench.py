@@ -95,15 +95,17 @@ def core_benchmarks(quick: bool = False) -> list[dict]:
             per.setdefault(b["run_name"], []).append(b)
     rows = []
     for name, runs in per.items():
-        if name in NMPC_ITEMS and all("median_us" in r for r in runs):
-            key, item = NMPC_ITEMS[name]
+        base = name.split("/")[0]  # run names carry their settings: BM_NmpcSqpStep/iterations:400
+        if base in NMPC_ITEMS and all("median_us" in r for r in runs):
+            key, item = NMPC_ITEMS[base]
             # each repetition replays the closed-loop run and times every step: the median of the
             # repetitions' per-step medians and p99s
             rows.append({"key": key, "item": item, "unit": "s",
                          "median": statistics.median(r["median_us"] for r in runs) * 1e-6,
                          "p99": statistics.median(r["p99_us"] for r in runs) * 1e-6, "repetitions": len(runs),
                          "sqp_iterations_per_step": runs[0].get("sqp_it_per_step"),
-                         "qp_iterations_per_step": runs[0].get("qp_it_per_step")})
+                         "qp_iterations_per_step": runs[0].get("qp_it_per_step"),
+                         "linearisation_median_s": statistics.median(r.get("prep_median_us", 0.0) for r in runs) * 1e-6})
             continue
         t = [r["real_time"] * TIME_UNITS.get(r["time_unit"], 1.0) for r in runs]
         row = {"key": f"core.{name}", "item": f"core {name}", "unit": "s", "median": statistics.median(t),
