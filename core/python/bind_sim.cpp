@@ -72,6 +72,7 @@ void bind_sim(nb::module_& m) {
         cfg.draw_cg_offset = draw_cg_offset;
         read_option(plant_options, "disturbance_observer", cfg.disturbance_observer);
         read_option(plant_options, "keep_sensors", cfg.keep_sensors);
+        read_option(plant_options, "nmpc_prediction_backlash", cfg.nmpc_prediction_backlash);
         std::vector<ClosedLoopResult> runs;
         {
           nb::gil_scoped_release release;

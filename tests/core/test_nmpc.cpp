@@ -464,11 +464,16 @@ TEST(Nmpc, MoveBlocking) {
 
 TEST(Nmpc, StepDoesNotAllocate) {
   Paper p;
+  for (const bool play : {false, true})
   for (const NmpcQpFormulation formulation : {NmpcQpFormulation::condensed, NmpcQpFormulation::sparse}) {
+    if (play && formulation == NmpcQpFormulation::sparse) continue;  // the play needs the condensed QP
     for (const NmpcMethod method : {NmpcMethod::sqp, NmpcMethod::rti}) {
       NmpcSettings s = p.settings();
       s.method = method;
       s.qp_formulation = formulation;
+      // II-naive: the backlash in the prediction (play state set each step).
+      s.prediction_backlash = play;
+      s.prediction_backlash_half_width_rad = Vec3(deg2rad(1), deg2rad(2), deg2rad(2));
       const Reference ref = step_reference(Vec3(0, -1, -3));
       Nmpc nmpc;
       g_mallocs = 0;
@@ -485,10 +490,12 @@ TEST(Nmpc, StepDoesNotAllocate) {
         Input un;
         g_mallocs = 0;
         g_count_mallocs = true;
+        nmpc.set_play(Vec3(0.001 * k, -0.002, 0.0));
         nmpc.step(0.1 * k, x, u, p.mass, un);
         if (method == NmpcMethod::rti) nmpc.prepare(0.1 * (k + 1), p.mass);
         g_count_mallocs = false;
-        EXPECT_EQ(g_mallocs.load(), 0) << to_string(method) << " " << to_string(formulation) << " step " << k;
+        EXPECT_EQ(g_mallocs.load(), 0) << to_string(method) << " " << to_string(formulation) << " play " << play
+                                       << " step " << k;
         EXPECT_TRUE(is_optimized(nmpc.info().status));
         u = un;
         State xn;

@@ -6,6 +6,8 @@
 // backlash inverse (sim/backlash_inverse.hpp) on their way to the plant; the
 // NMPC, its u_prev and the disturbance observer see the commands before it,
 // the EKF (which models the motor and the play) the commands after it.
+// With nmpc_prediction_backlash (II-naive) the NMPC models the play itself;
+// the case is meant to fly without the inverse (simulate.py switches it off).
 #pragma once
 #include <cstdint>
 #include <memory>
@@ -29,6 +31,9 @@ class Estimator {
   virtual void update(double t_s, const Input& u_before, double t_switch_s, const Input& u_after,
                       const std::vector<SensorSample>& samples) = 0;
   virtual State state() const = 0;  // 21-state in the controller's convention
+  // Gimbal side of the backlash per axis [rad] (the NMPC's p_0 when its
+  // prediction models the play, II-naive). Default: the gimbal angles.
+  virtual Vec3 play_rad() const { return state().segment<3>(ix::gimbal); }
 };
 
 // Perfect state feedback from the plant's truth (for tests and as a bound).
@@ -48,6 +53,10 @@ struct ClosedLoopConfig {
   double abort_position_error_m = 50.0;  // stop a diverged run early [m]
   bool keep_sensors = false;        // keep every sensor sample and command (flight logs)
   bool disturbance_observer = true; // offset-free NMPC: estimate the force/moment the model lacks
+  // The gimbal backlash in the NMPC's prediction model (scenario case
+  // "nmpc_prediction_includes": ["gimbal_backlash"], II-naive): half-widths
+  // the vehicle file's (effects overriding), p_0 the estimator's play_rad().
+  bool nmpc_prediction_backlash = false;
 };
 
 struct ClosedLoopMetrics {

@@ -39,7 +39,8 @@
 //   substep's mean play). Backlash (+ motor) and mount compliance are switched
 //   by controller.ekf.process_model_includes ("gimbal_backlash",
 //   "mount_compliance"), with the vehicle file's values (effects override the
-//   base values as in the plant); the NMPC's prediction model has neither.
+//   base values as in the plant); the NMPC's prediction model has neither
+//   (except in II-naive, whose prediction carries the play: nmpc.hpp).
 //   Gimbal encoders (200 Hz, gimbal side of the backlash, before the flex)
 //   correct the gimbal states when present and enabled; the load cell (a
 //   thrust-bench sensor) corrects xi when enabled (off by default).

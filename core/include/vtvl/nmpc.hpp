@@ -74,6 +74,23 @@
 // A failed step never returns garbage: the command is then the shifted previous
 // plan, else hover trim, clipped to the bounds, and the status says so.
 //
+// II-naive variant (prediction_backlash, scenario cases with
+// "nmpc_prediction_includes": ["gimbal_backlash"]): the servo of the
+// prediction model sees the gimbal side v of a play instead of the command u.
+// Per block b (move blocking), v_b = g(v_{b-1}, U_b), v_{-1} = p_0 (the
+// play estimate given by set_play), per gimbal axis with half-width hw:
+//   g(p, u) = p + sp(u - hw - p) - sp(p - u - hw),  sp(z) = eps ln(1 + e^{z/eps}),
+// a smooth clamp of p into [u - hw, u + hw] (error <= eps ln 2 against the
+// exact clamp), eps = prediction_backlash_smoothing * hw; throttle unaffected,
+// hw = 0 gives v = u exactly. The servo motor is taken as fast (its 20 ms lag
+// against the 100 ms sample). The shooting equations become
+// x_{k+1} = F(x_k, v_{b(k)}), with the cost, the input box and the rate bounds
+// still on the commands U. The shooting rows of the sparse layout (NLP KKT
+// residual, merit) then carry dF/dv dv_b/dU_j for all blocks j <= b(k)
+// (dv_b/dU_j diagonal per axis, lower block-triangular); the condensed
+// recursion is G_{k+1} = A_k G_k + B_k dv_{b(k)}/dU. Only the condensed QP
+// formulation supports it (setup refuses `sparse`).
+//
 // Lifecycle: setup() allocates; step(), prepare() and feedback() allocate nothing.
 #pragma once
 #include <memory>
@@ -137,6 +154,11 @@ struct NmpcSettings {
   double step_min = 1e-3;                           // smallest line-search step [-]
   double max_servo_step = 1.6;                      // largest h * omega_n of the RK4 substep [-]
   QpSettings qp = default_qp_settings();            // settings of each QP
+  // II-naive: the gimbal backlash in the prediction model (a smooth play on
+  // the servo reference, see the header comment). Condensed QP only.
+  bool prediction_backlash = false;                 // play in the prediction on/off
+  Vec3 prediction_backlash_half_width_rad = Vec3::Zero();  // hw per gimbal axis [rad] (0: no play on that axis)
+  double prediction_backlash_smoothing = 0.05;      // softplus width eps as a fraction of hw [-]
 
   static QpSettings default_qp_settings();          // tight tolerance for a 1e-6 NLP KKT residual
   void validate() const;                            // throws vtvl::InputError naming the bad field
@@ -240,6 +262,9 @@ class Nmpc {
   // Constant disturbances the prediction model carries from now on (an
   // observer's estimate: offset-free MPC). Zero after setup.
   void set_disturbance(const Vec3& force_ned_N, const Vec3& moment_body_Nm);
+  // The current gimbal-side play position p_0 per axis (prediction_backlash;
+  // the EKF's play estimate). Zero after setup; ignored without the backlash.
+  void set_play(const Vec3& play_rad);
 
   const NmpcDims& dims() const;
   const NmpcSettings& settings() const;

@@ -130,7 +130,12 @@ void CondensedQp::condense_matrices(const OcpLayout& lay, const std::vector<Sens
     MatX& Gn = G[k + 1];
     for (int c = 0; c < c0; ++c) Gn.col(c).noalias() = Ak * G[k].col(c);
     for (int c = c0; c < nU; ++c) Gn.col(c).setZero();
-    Gn.middleCols<kNu>(kNu * lay.block_of[k]) += S[k].rightCols<kNu>();
+    const int b = lay.block_of[k];
+    Gn.middleCols<kNu>(kNu * b) += S[k].rightCols<kNu>();
+    if (play_B != nullptr)
+      for (int j = 0; j < b; ++j)
+        for (int i = 0; i < 3; ++i)
+          Gn.col(kNu * j + iu::gimbal + i) += (*play_D)(i, b * nb + j) * (*play_B)[k].col(i);
   }
   // Reduced Hessian: H0 + sum_k G_k' diag(pd_k) G_k (upper triangle).
   H = H0;

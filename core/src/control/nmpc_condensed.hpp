@@ -54,6 +54,12 @@ struct CondensedQp {
   MatX H;                       // reduced Hessian, nU x nU
   std::vector<MatX> G;          // G_k, nx x nU, k = 0..N
   MatX g;                       // g_k, nx x (N+1)
+  // Backlash in the prediction: the stage input sensitivity acts through
+  // dv_b/dU (lower block-triangular): S_k's input columns already carry
+  // dv_b/dU_b, play_B[k] dv_b/dU_j (play_D, as Nmpc::Impl::Vd) adds the
+  // gimbal columns of the blocks j < b(k). Null without the backlash.
+  const std::vector<PlayB>* play_B = nullptr;
+  const MatX* play_D = nullptr;
 
   // Pattern and constant values from the sparse layout (allocates).
   void setup(const OcpLayout& lay, const NmpcSettings& s);

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "control/nmpc_play.hpp"
 #include "control/nmpc_workspace.hpp"
 
 namespace vtvl {
@@ -31,6 +32,25 @@ void Nmpc::Impl::set_reference(double t_s) {
   }
 }
 
+void Nmpc::Impl::effective_inputs(const MatX& Uc, MatX& Vc, bool derivatives) {
+  Vc = Uc;
+  if (!play_on) return;
+  const int nb = lay.nb;
+  for (int i = 0; i < 3; ++i) {
+    double p = p0(i);
+    for (int b = 0; b < nb; ++b) {
+      double dp = 0, du = 1;
+      const double v = nmpc::smooth_play(p, Uc(iu::gimbal + i, b), play_hw(i), play_eps(i), dp, du);
+      Vc(iu::gimbal + i, b) = v;
+      if (derivatives) {
+        Vd(i, b * nb + b) = du;
+        for (int j = 0; j < b; ++j) Vd(i, b * nb + j) = dp * Vd(i, (b - 1) * nb + j);
+      }
+      p = v;
+    }
+  }
+}
+
 void Nmpc::Impl::shift_plan() {
   if (!plan_valid) return;
   const int N = lay.N;
@@ -55,13 +75,15 @@ void Nmpc::Impl::initial_guess(bool use_plan) {
     y = yplan;
     qp_warm = true;
     X.col(0) = xhat;
-    pred.simulate(X.col(N - 1), U.col(lay.block_of[N - 1]), xn);
+    effective_inputs(U, V, false);
+    pred.simulate(X.col(N - 1), V.col(lay.block_of[N - 1]), xn);
     X.col(N) = xn;
   } else {
     for (int b = 0; b < lay.nb; ++b) U.col(b) = uref.cwiseMax(umin).cwiseMin(umax);
     X.col(0) = xhat;
+    effective_inputs(U, V, false);
     for (int k = 0; k < N; ++k) {
-      pred.simulate(X.col(k), U.col(lay.block_of[k]), xn);
+      pred.simulate(X.col(k), V.col(lay.block_of[k]), xn);
       X.col(k + 1) = xn;
     }
     eps = 0;
@@ -72,9 +94,17 @@ void Nmpc::Impl::initial_guess(bool use_plan) {
 
 void Nmpc::Impl::linearise() {
   State xn;
+  effective_inputs(U, V, true);
   for (int k = 0; k < lay.N; ++k) {
-    pred.simulate_with_sensitivity(X.col(k), U.col(lay.block_of[k]), xn, S[k]);
+    const int b = lay.block_of[k];
+    pred.simulate_with_sensitivity(X.col(k), V.col(b), xn, S[k]);
     D.col(k) = xn - X.col(k + 1);
+    if (play_on) {
+      // Chain rule through the play: dF/dU_j = dF/dv dv_b/dU_j (diagonal per axis).
+      Bg[k] = S[k].middleCols<3>(kNx + iu::gimbal);
+      for (int i = 0; i < 3; ++i) S[k].col(kNx + iu::gimbal + i) *= Vd(i, b * lay.nb + b);
+      lay.set_play_sensitivity(k, Bg[k], Vd);
+    }
     lay.set_sensitivity(k, S[k]);
     const int r0 = lay.row_dyn + k * kNx;
     l.segment<kNx>(r0) = -D.col(k);

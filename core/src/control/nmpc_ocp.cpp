@@ -51,6 +51,7 @@ Eigen::Matrix<bool, kNx, kNx + kNu> sensitivity_pattern(const Prediction& probe,
 void OcpLayout::setup(const NmpcSettings& s, const Prediction& probe, unsigned seed) {
   N = s.horizon;
   nb = static_cast<int>(s.control_horizon_blocks.size());
+  play = s.prediction_backlash;
   block_of.assign(N, 0);
   block_start.assign(nb, 0);
   block_len.assign(nb, 0);
@@ -131,6 +132,11 @@ void OcpLayout::setup(const NmpcSettings& s, const Prediction& probe, unsigned s
       ta.emplace_back(r0 + sens_rows[e], col, 1.0);
     }
     for (int i = 0; i < kNx; ++i) ta.emplace_back(r0 + i, x_off[k + 1] + i, -1.0);
+    if (play)
+      for (int j = 0; j < block_of[k]; ++j)
+        for (int i = 0; i < 3; ++i)
+          for (int r = 0; r < kNx; ++r)
+            if (mask(r, kNx + iu::gimbal + i)) ta.emplace_back(r0 + r, u_off[j] + iu::gimbal + i, 0.0);
   }
   for (int b = 0; b < nb; ++b) {
     for (int j = 0; j < kNu; ++j) ta.emplace_back(row_box + b * kNu + j, u_off[b] + j, 1.0);
@@ -176,6 +182,28 @@ void OcpLayout::setup(const NmpcSettings& s, const Prediction& probe, unsigned s
       sens_index[static_cast<size_t>(k) * ne + e] = static_cast<int>(it - inner);
     }
   }
+  play_first.assign(N + 1, 0);
+  play_rows.clear();
+  play_axis.clear();
+  play_block.clear();
+  play_index.clear();
+  for (int k = 0; k < N; ++k) {
+    play_first[k] = static_cast<int>(play_rows.size());
+    if (!play) continue;
+    const int r0 = row_dyn + k * kNx;
+    for (int j = 0; j < block_of[k]; ++j)
+      for (int i = 0; i < 3; ++i)
+        for (int r = 0; r < kNx; ++r) {
+          if (!mask(r, kNx + iu::gimbal + i)) continue;
+          const int col = u_off[j] + iu::gimbal + i;
+          const int* it = std::lower_bound(inner + outer[col], inner + outer[col + 1], r0 + r);
+          play_rows.push_back(r);
+          play_axis.push_back(i);
+          play_block.push_back(j);
+          play_index.push_back(static_cast<int>(it - inner));
+        }
+  }
+  play_first[N] = static_cast<int>(play_rows.size());
   // Start values: the probe's pattern at hover is fine for the first factorisation analysis.
   const State xh = probe.model->hover_state(probe.mp.mass_kg);
   const Input uh(0, 0, 0, probe.model->hover_trim(probe.mp.mass_kg).throttle_ratio);
@@ -183,6 +211,13 @@ void OcpLayout::setup(const NmpcSettings& s, const Prediction& probe, unsigned s
   Sens S;
   probe.simulate_with_sensitivity(xh, uh, xn, S);
   for (int k = 0; k < N; ++k) set_sensitivity(k, S);
+}
+
+void OcpLayout::set_play_sensitivity(int k, const PlayB& Bg, const MatX& Vd) {
+  double* val = A.valuePtr();
+  const int b = block_of[k];
+  for (int e = play_first[k]; e < play_first[k + 1]; ++e)
+    val[play_index[e]] = Bg(play_rows[e], play_axis[e]) * Vd(play_axis[e], b * nb + play_block[e]);
 }
 
 void OcpLayout::set_sensitivity(int k, const Sens& S) {

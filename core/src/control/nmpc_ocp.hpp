@@ -45,10 +45,20 @@ struct OcpLayout {
   SparseMat A;                      // constraint matrix; shooting values replaced per linearisation
   std::vector<int> row_nonlinear;   // 1 for shooting rows, 0 for linear rows (merit bookkeeping)
 
+  // Backlash in the prediction (NmpcSettings::prediction_backlash): shooting
+  // row k also depends on the gimbal inputs of the blocks j < b(k) through
+  // the play; entry e of stage k: row play_rows[e], gimbal axis play_axis[e],
+  // block play_block[e], A value index play_index[e], e in [play_first[k], play_first[k+1]).
+  bool play = false;
+  std::vector<int> play_first, play_rows, play_axis, play_block, play_index;
+
   // Builds everything; `probe` gives the sensitivity pattern (union over random points).
   void setup(const NmpcSettings& s, const Prediction& probe, unsigned seed = 12345);
-  // Writes the sensitivities of stage k into the values of A.
+  // Writes the sensitivities of stage k into the values of A (with the play:
+  // the input columns already times dv_b/dU_b).
   void set_sensitivity(int k, const Sens& S);
+  // The play's entries of stage k: Bg(r, i) dv_b/dU_j(i), Vd as Nmpc::Impl::Vd.
+  void set_play_sensitivity(int k, const PlayB& Bg, const MatX& Vd);
 };
 
 }  // namespace vtvl::nmpc

@@ -13,6 +13,7 @@
 namespace vtvl::nmpc {
 
 using Sens = Eigen::Matrix<double, kNx, kNx + kNu>;  // [dF/dx dF/du]
+using PlayB = Eigen::Matrix<double, kNx, 3>;         // dF/du of the gimbal inputs
 
 // Nonzero blocks of [df/dx df/du] of the drag-free model (eq. 17):
 //   dq/dt  <- q, omega          d omega/dt <- omega, gimbal, throttle

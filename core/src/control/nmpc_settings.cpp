@@ -123,6 +123,15 @@ void NmpcSettings::validate() const {
   if (!(backtrack > 0 && backtrack < 1)) bad("backtrack", "must be in (0, 1)");
   if (!(step_min > 0 && step_min <= 1)) bad("step_min", "must be in (0, 1]");
   if (!(max_servo_step > 0) || !std::isfinite(max_servo_step)) bad("max_servo_step", "must be finite and > 0");
+  if (prediction_backlash) {
+    if (!prediction_backlash_half_width_rad.allFinite() || (prediction_backlash_half_width_rad.array() < 0).any())
+      bad("prediction_backlash_half_width_rad", "must be finite and >= 0");
+    if (!(prediction_backlash_smoothing > 0 && prediction_backlash_smoothing <= 1))
+      bad("prediction_backlash_smoothing", "must be in (0, 1]");
+    if (qp_formulation != NmpcQpFormulation::condensed)
+      bad("solver.qp_formulation",
+          "the backlash in the NMPC prediction (nmpc_prediction_includes: gimbal_backlash) needs \"condensed\"");
+  }
   qp.validate();
 }
 

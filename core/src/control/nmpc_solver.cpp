@@ -23,6 +23,16 @@ void Nmpc::Impl::setup(const VehicleParams& vehicle, const NmpcSettings& setting
   set_mass(default_mass_kg);
   lay.setup(s, pred);
   if (condensed()) cond.setup(lay, s);
+  play_on = s.prediction_backlash;
+  play_hw = s.prediction_backlash_half_width_rad;
+  play_eps = s.prediction_backlash_smoothing * play_hw;
+  p0.setZero();
+  V.setZero(kNu, lay.nb);
+  Vt.setZero(kNu, lay.nb);
+  Vd.setZero(3, lay.nb * lay.nb);
+  Bg.assign(play_on ? s.horizon : 0, nmpc::PlayB::Zero());
+  cond.play_B = play_on ? &Bg : nullptr;
+  cond.play_D = play_on ? &Vd : nullptr;
 
   umin << -s.gimbal_abs_max_rad, s.throttle_min;
   umax << s.gimbal_abs_max_rad, s.throttle_max;
@@ -93,7 +103,7 @@ double Nmpc::Impl::seconds_since_start() const {
 }
 
 bool Nmpc::Impl::check_inputs(const State& x0, const Input& u_prev, double m) const {
-  return x0.allFinite() && u_prev.allFinite() && std::isfinite(m) && m > 0 && R.allFinite();
+  return x0.allFinite() && u_prev.allFinite() && std::isfinite(m) && m > 0 && R.allFinite() && p0.allFinite();
 }
 
 void Nmpc::Impl::trial_point(const VecX& dz, double alpha) {
@@ -124,8 +134,9 @@ double Nmpc::Impl::line_search(const VecX& dz, const VecX& ymult) {
         const double a = alpha * Adz(i);
         lin += std::max(0.0, std::max(l(i) - a, a - u(i)));
       }
+      effective_inputs(Ut, Vt, false);
       for (int k = 0; k < lay.N; ++k) {
-        pred.simulate(Xt.col(k), Ut.col(lay.block_of[k]), xn);
+        pred.simulate(Xt.col(k), Vt.col(lay.block_of[k]), xn);
         nl += (xn - Xt.col(k + 1)).lpNorm<1>();
       }
       const double phi = cost(Xt, Ut, epst) + merit_mu * (lin + nl);
@@ -373,6 +384,8 @@ void Nmpc::set_disturbance(const Vec3& force_ned_N, const Vec3& moment_body_Nm) 
   impl_->pred.env.force_disturbance_ned_N = force_ned_N;
   impl_->pred.env.moment_disturbance_body_Nm = moment_body_Nm;
 }
+
+void Nmpc::set_play(const Vec3& play_rad) { impl_->p0 = play_rad; }
 
 void Nmpc::reset() {
   impl_->plan_valid = false;

@@ -59,6 +59,16 @@ struct Nmpc::Impl {
   double epst = 0;                        // trial slack
   double merit_mu = 0;                    // l1 penalty parameter
 
+  // Backlash in the prediction (prediction_backlash, II-naive): the servo sees
+  // the play v_b = g(v_{b-1}, U_b), v_{-1} = p0 (nmpc_play.hpp).
+  bool play_on = false;                   // settings.prediction_backlash
+  Vec3 play_hw = Vec3::Zero();            // half-widths [rad]
+  Vec3 play_eps = Vec3::Zero();           // softplus widths [rad]
+  Vec3 p0 = Vec3::Zero();                 // current play position (set_play) [rad]
+  MatX V, Vt;                             // inputs the model sees per block (iterate, trial), nu x nb
+  MatX Vd;                                // dv_b/dU_j per gimbal axis, 3 x nb^2, column b nb + j (j <= b)
+  std::vector<nmpc::PlayB> Bg;            // dF/dv of the gimbal axes per stage (before the chain rule)
+
   // Warm start: the last plan, shifted at the start of each step.
   bool plan_valid = false;                // a plan exists
   MatX Xplan, Uplan;                      // nx x N+1, nu x N (per step)
@@ -74,6 +84,7 @@ struct Nmpc::Impl {
   // nmpc_linearise.cpp
   void set_mass(double m);
   void set_reference(double t_s);
+  void effective_inputs(const MatX& Uc, MatX& Vc, bool derivatives);  // Vc (and Vd) from Uc
   void shift_plan();
   void initial_guess(bool use_plan);
   void linearise();                       // D, sensitivities into A, shooting-row bounds

@@ -23,6 +23,7 @@ class EkfEstimator : public Estimator {
     ekf_.update(t_s, samples, commands_);
   }
   State state() const override { return ekf_.state(); }
+  Vec3 play_rad() const override { return ekf_.play_rad(); }
 
  private:
   Ekf ekf_;

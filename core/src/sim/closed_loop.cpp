@@ -39,6 +39,7 @@ class TruthEstimator : public Estimator {
     x(ix::throttle_rate) = t.throttle_state_rate;
     return x;
   }
+  Vec3 play_rad() const override { return plant_.truth().gimbal_rad; }
 
  private:
   const Plant& plant_;
@@ -110,6 +111,12 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
     // A wall-time cap makes results depend on the machine's load: only the
     // measured-delay mode (non-deterministic by design) keeps it.
     if (!config.measured_delay) s.max_solve_time_s = 0;
+    if (config.nmpc_prediction_backlash) {
+      s.prediction_backlash = true;
+      s.prediction_backlash_half_width_rad = vehicle.effects.gimbal_backlash_half_width_rad
+                                                 ? *vehicle.effects.gimbal_backlash_half_width_rad
+                                                 : vehicle.backlash_half_width_rad;
+    }
     nmpc = std::make_unique<Nmpc>();
     nmpc->setup(vehicle, s, &scenario.reference);
   } else {
@@ -226,6 +233,7 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
     const auto t0 = std::chrono::steady_clock::now();
     Input u_new;
     if (nmpc) {
+      if (config.nmpc_prediction_backlash) nmpc->set_play(est->play_rad());
       nmpc->step(t_k, x_est, u_ctrl_prev, mass, u_new);
       const NmpcInfo& info = nmpc->info();
       res.qp_iterations.push_back(info.qp_iterations);
