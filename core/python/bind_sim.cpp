@@ -73,6 +73,7 @@ void bind_sim(nb::module_& m) {
         read_option(plant_options, "disturbance_observer", cfg.disturbance_observer);
         read_option(plant_options, "keep_sensors", cfg.keep_sensors);
         read_option(plant_options, "nmpc_prediction_backlash", cfg.nmpc_prediction_backlash);
+        read_option(plant_options, "nmpc_prediction_backlash_smoothing", cfg.nmpc_prediction_backlash_smoothing);
         std::vector<ClosedLoopResult> runs;
         {
           nb::gil_scoped_release release;

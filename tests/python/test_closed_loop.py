@@ -144,3 +144,62 @@ def test_ideal_model_cases_fly_a_controller_without_backlash_models():
     assert ideal["ekf"]["process_model_includes"] == []
     assert ideal["actuator_compensation"]["gimbal_backlash_inverse"] is False
     assert apply_case_to_controller(text, scen["II"]) == text  # II flies the file as it is
+
+
+# ---- II-naive: the backlash also in the NMPC prediction model ----
+
+@pytest.fixture(scope="module")
+def scenario_II_naive():
+    return simulate("II-naive", seeds=range(4))
+
+
+def test_II_naive_flies_the_play_in_the_nmpc_without_the_backlash_inverse():
+    from vtvl.simulate import apply_case_to_controller, case_core_options
+    text = (PAPER / "controller.json").read_text()
+    case = json.loads((PAPER / "scenario.json").read_text())["scenarios"]["II-naive"]
+    doc = json.loads(apply_case_to_controller(text, case))
+    assert doc["actuator_compensation"]["gimbal_backlash_inverse"] is False  # the model handles the play instead
+    assert doc["ekf"] == json.loads(text)["ekf"]  # the EKF as in II (it models the play)
+    assert case_core_options(case) == {"nmpc_prediction_backlash": True}
+    assert case_core_options({"plant": "mismatch"}) == {"nmpc_prediction_backlash": False}
+
+
+def test_II_naive_is_unstable_where_II_is_stable(scenario_II_naive, scenario_II_ten):
+    # The paper: with the backlash in the NMPC's prediction model the mismatch
+    # scenario is unstable. Ours: inside the play the predicted servo does not
+    # move with the command (dv/du ~ 0), the SQP finds no descent in the
+    # gimbal commands and leaves them near the play's centre while the CG
+    # offset's moment tips the vehicle past the tilt threshold.
+    assert scenario_II_naive.config["nmpc_prediction_backlash"] is True
+    naive = {r["seed"]: r["metrics"] for r in scenario_II_naive.runs}
+    ref = {r["seed"]: r["metrics"] for r in scenario_II_ten.runs}
+    hw = np.deg2rad(json.loads((PAPER / "scenario.json").read_text())["disturbances"]["gimbal_backlash_half_width_deg"])
+    for seed, m in naive.items():
+        assert ref[seed]["stable"], ref[seed]["reason"]
+        assert not m["stable"]
+        assert m["reason"].startswith(("tilt above 30", "body rate above", "position error above")), m["reason"]
+        assert " at t = " in m["reason"]
+        assert m["rms_position_error_m"] > ref[seed]["rms_position_error_m"]
+        t_fail = float(m["reason"].split(" at t = ")[1].split(" s")[0])
+        traj = scenario_II_naive.trajectories[seed]
+        before = traj[traj.time_s <= t_fail]
+        for i, axis in enumerate("xyz"):
+            assert np.abs(before[f"cmd_gimbal_{axis}_rad"]).max() < hw[i]  # never past the play's flank
+
+
+def test_unknown_nmpc_prediction_effect_is_a_clear_error():
+    from vtvl.simulate import resolve_case
+    doc = json.loads((PAPER / "scenario.json").read_text())
+    doc["scenarios"]["II-naive"]["nmpc_prediction_includes"] = ["mount_compliance"]
+    with pytest.raises(vtvl.InputError, match=r"scenarios\.II-naive\.nmpc_prediction_includes\[0\]"):
+        resolve_case(doc, "<scenario>", "II-naive", None)
+
+
+def test_II_naive_verdict_hinges_on_the_smoothing_of_the_play():
+    # A wider softplus (eps = 0.3 hw instead of 0.05 hw) leaks the gradient
+    # of the gimbal commands into the play and the same seeds fly stably.
+    soft = simulate("II-naive", seeds=range(4), keep_trajectories=False, nmpc_prediction_backlash_smoothing=0.3)
+    for r in soft.runs:
+        m = r["metrics"]
+        assert m["stable"], m["reason"]
+        assert m["landing_error_xy_m"] < 1.0

@@ -57,6 +57,7 @@ struct ClosedLoopConfig {
   // "nmpc_prediction_includes": ["gimbal_backlash"], II-naive): half-widths
   // the vehicle file's (effects overriding), p_0 the estimator's play_rad().
   bool nmpc_prediction_backlash = false;
+  double nmpc_prediction_backlash_smoothing = 0;  // its eps / hw; 0 = NmpcSettings' default
 };
 
 struct ClosedLoopMetrics {

@@ -89,7 +89,10 @@
 // residual, merit) then carry dF/dv dv_b/dU_j for all blocks j <= b(k)
 // (dv_b/dU_j diagonal per axis, lower block-triangular); the condensed
 // recursion is G_{k+1} = A_k G_k + B_k dv_{b(k)}/dU. Only the condensed QP
-// formulation supports it (setup refuses `sparse`).
+// formulation supports it (setup refuses `sparse`). Inside the play dv/du is
+// ~0 (e^{-hw/eps}): near the exact clamp (small eps) the gimbal commands lose
+// their gradient there, which is what makes the paper's II-naive unstable in
+// ours too (README); a wider eps leaks it back.
 //
 // Lifecycle: setup() allocates; step(), prepare() and feedback() allocate nothing.
 #pragma once

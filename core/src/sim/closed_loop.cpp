@@ -12,6 +12,7 @@
 #include "vtvl/errors.hpp"
 #include "vtvl/nmpc.hpp"
 #include "vtvl/pid_ff.hpp"
+#include "control/nmpc_play.hpp"
 #include "sim/backlash_inverse.hpp"
 #include "sim/disturbance_observer.hpp"
 #include "vtvl/quaternion.hpp"
@@ -116,6 +117,8 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
       s.prediction_backlash_half_width_rad = vehicle.effects.gimbal_backlash_half_width_rad
                                                  ? *vehicle.effects.gimbal_backlash_half_width_rad
                                                  : vehicle.backlash_half_width_rad;
+      if (config.nmpc_prediction_backlash_smoothing > 0)
+        s.prediction_backlash_smoothing = config.nmpc_prediction_backlash_smoothing;
     }
     nmpc = std::make_unique<Nmpc>();
     nmpc->setup(vehicle, s, &scenario.reference);
@@ -149,6 +152,10 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
   Input u_pending = u_applied;
   Input u_ctrl_prev = u_applied;  // the controller's own last command (before the backlash inverse)
   Input u_ctrl_before_switch = u_applied;
+  // II-naive: the observer sees what the NMPC's model feeds its servo, the
+  // play v_0 = g(p_0, u) of the command against the play estimate (the
+  // gimbal side, as with the backlash inverse); else the commands themselves.
+  Input u_obs_prev = u_applied, u_obs_before_switch = u_applied;
   // Backlash inverse (controller file): the controller commands the gimbal side of the play, the
   // motor is sent past it. Its play widths are the EKF's (the vehicle file's, effects overriding).
   std::unique_ptr<BacklashInverse> inverse;
@@ -226,14 +233,18 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
     const double mass = model.mass_properties(fuel_believed).mass_kg;
     if (observer && k > 0) {
       // The observer's model has no backlash: it sees the gimbal-side commands (before the inverse).
-      observer->update(t_k - Ts, x_prev_est, u_ctrl_before_switch, t_last_switch, u_ctrl_prev, t_k, x_est, mass);
+      observer->update(t_k - Ts, x_prev_est, u_obs_before_switch, t_last_switch, u_obs_prev, t_k, x_est, mass);
       nmpc->set_disturbance(observer->force_ned_N(), observer->moment_body_Nm());
     }
     // Controller.
+    Vec3 play_est = Vec3::Zero();
     const auto t0 = std::chrono::steady_clock::now();
     Input u_new;
     if (nmpc) {
-      if (config.nmpc_prediction_backlash) nmpc->set_play(est->play_rad());
+      if (config.nmpc_prediction_backlash) {
+        play_est = est->play_rad();
+        nmpc->set_play(play_est);
+      }
       nmpc->step(t_k, x_est, u_ctrl_prev, mass, u_new);
       const NmpcInfo& info = nmpc->info();
       res.qp_iterations.push_back(info.qp_iterations);
@@ -250,6 +261,17 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
     }
     u_ctrl_before_switch = u_ctrl_prev;
     u_ctrl_prev = u_new;
+    u_obs_before_switch = u_obs_prev;
+    u_obs_prev = u_new;
+    if (nmpc && config.nmpc_prediction_backlash) {
+      const NmpcSettings& ns = nmpc->settings();
+      for (int i = 0; i < 3; ++i) {
+        double dp, du;
+        const double hw = ns.prediction_backlash_half_width_rad(i);
+        u_obs_prev(iu::gimbal + i) =
+            nmpc::smooth_play(play_est(i), u_new(iu::gimbal + i), hw, ns.prediction_backlash_smoothing * hw, dp, du);
+      }
+    }
     u_pending = inverse ? inverse->apply(u_new) : u_new;
     const double delay = std::min(0.999 * Ts, config.measured_delay ? solve_s : config.compute_delay_s);
     // Advance the plant: the old command until the delay has passed, then the new one.
