@@ -85,25 +85,6 @@ Reference step_reference(const Vec3& p) {
 
 Input hover_input(const VehicleModel& m, double mass) { return Input(0, 0, 0, m.hover_trim(mass).throttle_ratio); }
 
-// A random state near hover: attitude within a few degrees, small rates,
-// offsets in position and velocity, gimbal and throttle near trim.
-State random_near_hover(const VehicleModel& model, double mass, std::mt19937& gen) {
-  std::uniform_real_distribution<double> U(-1.0, 1.0);
-  State x = model.hover_state(mass);
-  const Vec3 rv(deg2rad(3) * U(gen), deg2rad(3) * U(gen), deg2rad(3) * U(gen));
-  const double a = rv.norm();
-  Vec4 dq(std::cos(a / 2), 0, 0, 0);
-  if (a > 0) dq.tail<3>() = std::sin(a / 2) * rv / a;
-  x.segment<4>(ix::q) = quat_multiply<double>(x.segment<4>(ix::q), dq);
-  for (int i = 0; i < 3; ++i) {
-    x(ix::omega + i) = deg2rad(1) * U(gen);
-    x(ix::pos + i) = 0.3 * U(gen);
-    x(ix::vel + i) = 0.2 * U(gen);
-    x(ix::gimbal + i) = deg2rad(0.5) * U(gen);
-  }
-  x(ix::throttle) += 0.01 * U(gen);
-  return x;
-}
 
 // Constraint checks on the returned plan.
 void expect_plan_feasible(const NmpcSettings& s, const NmpcSolution& sol, const Input& u_prev, double tol) {
@@ -133,7 +114,7 @@ TEST(NmpcPrediction, SensitivityMatchesFiniteDifferences) {
   pred.model = &p.model;
   pred.mp = p.model.mass_properties(p.vehicle.fuel_initial_kg);
   std::mt19937 gen(3);
-  const State x = random_near_hover(p.model, p.mass, gen);
+  const State x = vtvl_test::random_near_hover(p.model, p.mass, gen);
   Input u = hover_input(p.model, p.mass);
   u.head<3>() << 0.02, -0.05, 0.04;
   State xn;
@@ -206,7 +187,7 @@ TEST(NmpcPrediction, StructuredSensitivityMatchesDenseAdChain) {
   pred.env.moment_disturbance_body_Nm = Vec3(0.3, 0.1, -0.2);
   std::mt19937 gen(5);
   for (int trial = 0; trial < 10; ++trial) {
-    const State x = random_near_hover(p.model, p.mass, gen);
+    const State x = vtvl_test::random_near_hover(p.model, p.mass, gen);
     Input u = hover_input(p.model, p.mass);
     u.head<3>() << 0.01 * trial, -0.03, 0.05;
     State xn;
@@ -285,7 +266,7 @@ void converges_from_random_states(NmpcQpFormulation formulation) {
   std::mt19937 gen(2024);
   for (int trial = 0; trial < 20; ++trial) {
     nmpc.reset();
-    const State x0 = random_near_hover(p.model, p.mass, gen);
+    const State x0 = vtvl_test::random_near_hover(p.model, p.mass, gen);
     const Input u_prev = hover_input(p.model, p.mass);
     Input u;
     const NmpcStatus st = nmpc.step(0.0, x0, u_prev, p.mass, u);
@@ -338,7 +319,7 @@ TEST(Nmpc, CondensedAndSparseQpGiveTheSameStep) {
     for (int trial = 0; trial < 5; ++trial) {
       nc.reset();
       ns.reset();
-      const State x0 = random_near_hover(p.model, p.mass, gen);
+      const State x0 = vtvl_test::random_near_hover(p.model, p.mass, gen);
       Input u_prev = hover_input(p.model, p.mass);
       u_prev.head<3>() << deg2rad(0.5), -deg2rad(1), deg2rad(1);
       Input uc, us;
@@ -433,7 +414,7 @@ TEST(Nmpc, MoveBlocking) {
   Paper p;
   const Reference ref = step_reference(Vec3(0.5, -1.0, -1.0));
   std::mt19937 gen(7);
-  const State x0 = random_near_hover(p.model, p.mass, gen);
+  const State x0 = vtvl_test::random_near_hover(p.model, p.mass, gen);
   const Input u_prev = hover_input(p.model, p.mass);
   for (const std::vector<int>& blocks : {std::vector<int>{4, 2}, std::vector<int>(8, 1), std::vector<int>{3}}) {
     NmpcSettings s = p.settings();

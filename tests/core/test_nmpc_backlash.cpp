@@ -44,23 +44,6 @@ Reference step_reference(const Vec3& p) {
   return r;
 }
 
-State near_hover(const VehicleModel& model, double mass, std::mt19937& gen) {
-  std::uniform_real_distribution<double> U(-1.0, 1.0);
-  State x = model.hover_state(mass);
-  const Vec3 rv(deg2rad(3) * U(gen), deg2rad(3) * U(gen), deg2rad(3) * U(gen));
-  const double a = rv.norm();
-  Vec4 dq(std::cos(a / 2), 0, 0, 0);
-  if (a > 0) dq.tail<3>() = std::sin(a / 2) * rv / a;
-  x.segment<4>(ix::q) = quat_multiply<double>(x.segment<4>(ix::q), dq);
-  for (int i = 0; i < 3; ++i) {
-    x(ix::omega + i) = deg2rad(1) * U(gen);
-    x(ix::pos + i) = 0.3 * U(gen);
-    x(ix::vel + i) = 0.2 * U(gen);
-    x(ix::gimbal + i) = deg2rad(0.5) * U(gen);
-  }
-  x(ix::throttle) += 0.01 * U(gen);
-  return x;
-}
 
 TEST(NmpcPlay, SmoothPlayIsTheClampWithinEpsLn2AndItsDerivativesMatchFiniteDifferences) {
   std::mt19937 gen(5);
@@ -123,7 +106,7 @@ TEST(NmpcBacklash, SensitivitiesMatchCentralDifferencesOfThePrediction) {
     const Vec3 hw = s.prediction_backlash_half_width_rad;
     for (int trial = 0; trial < 3; ++trial) {
       w.set_mass(p.mass);
-      w.xhat = near_hover(p.model, p.mass, gen);
+      w.xhat = vtvl_test::random_near_hover(p.model, p.mass, gen);
       for (int i = 0; i < 3; ++i) w.p0(i) = 0.5 * hw(i) * Ud(gen);
       // Commands around the play's edges so that it is partly engaged.
       const double hover = p.model.hover_trim(p.mass).throttle_ratio;
@@ -216,7 +199,7 @@ TEST(NmpcBacklash, SqpConvergesWithThePlay) {
   int solved = 0;
   for (int trial = 0; trial < 6; ++trial) {
     n.reset();
-    const State x0 = near_hover(p.model, p.mass, gen);
+    const State x0 = vtvl_test::random_near_hover(p.model, p.mass, gen);
     Vec3 play;
     for (int i = 0; i < 3; ++i) play(i) = 0.5 * s.prediction_backlash_half_width_rad(i) * Ud(gen);
     n.set_play(play);
