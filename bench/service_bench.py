@@ -18,7 +18,6 @@ import argparse
 import json
 import multiprocessing as mp
 import os
-import platform
 import sqlite3
 import statistics
 import subprocess
@@ -38,16 +37,10 @@ def pct(xs: list[float], q: float) -> float:
 
 
 def machine() -> str:
-    model = "?"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return (f"{platform.node()} | {model} | {os.cpu_count()} CPUs | {platform.system()} {platform.release()} | "
-            f"Python {platform.python_version()} | SQLite {sqlite3.sqlite_version}")
+    from vtvl.bench import machine as machine_facts
+    m = machine_facts()
+    return (f"{m['host']} | {m['cpu']} | {m['cores']} CPUs | {m['system']} | "
+            f"Python {m['python']} | SQLite {sqlite3.sqlite_version}")
 
 
 # ---------------------------------------------------------------------------------------------- 1. REST
