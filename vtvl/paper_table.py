@@ -5,22 +5,62 @@ need the tuned controller of the paper-weights study; a label whose files are
 missing is listed with the reason) over the same seeds (common random numbers)
 and prints, per scenario, the mean and 95 % confidence interval of the three
 metrics of eqs. 18-20, the number of stable runs, and the paper's single-seed
-value. Writes DIR/table4.json and DIR/table4.md.
+value. Beside it, the paper's claims as paired comparisons (IV against II,
+IV against I, III against II): per metric the mean of the per-seed
+differences with its 95 % confidence interval, as a change relative to the
+baseline's mean, next to the paper's relative change. The seeds are common to
+every scenario, so the pairing removes the seed-to-seed spread.
+Writes DIR/table4.json and DIR/table4.md.
 """
 from __future__ import annotations
 
 import json
+import math
 import sys
 import time
 from pathlib import Path
 
 from vtvl import _core
 from vtvl.files import default_path, read_json_source
-from vtvl.simulate import simulate, summarize
+from vtvl.simulate import simulate, summarize, t_quantile_975
 
 METRICS = ("landing_error_xy_m", "fuel_used_kg", "rms_position_error_m")
 HEADERS = ("landing error xy [m]", "fuel used [kg]", "RMS position error [m]")
 ORDER = ("I", "II", "II-naive", "III", "IV", "pid")
+# (scenario, baseline): the paper's claims "IV vs II" and "IV vs I", and III vs II (tuning on the mismatch plant).
+PAIRS = (("IV", "II"), ("IV", "I"), ("III", "II"))
+
+
+def paired_change(x: list[float], base: list[float]) -> dict:
+    """Mean per-seed difference x - base with its 95 % CI (Student t), absolute and relative to mean(base)."""
+    n = len(x)
+    if n != len(base) or n == 0:
+        raise ValueError(f"paired comparison needs equal, non-empty seed lists (got {n} and {len(base)})")
+    d = [a - b for a, b in zip(x, base)]
+    mean = sum(d) / n
+    std = math.sqrt(sum((v - mean) ** 2 for v in d) / (n - 1)) if n > 1 else 0.0
+    half = t_quantile_975(n - 1) * std / math.sqrt(n) if n > 1 else 0.0
+    ref = sum(base) / n
+    rel = (lambda v: 100.0 * v / ref) if ref != 0 else (lambda v: math.nan)
+    return {"diff_mean": mean, "diff_ci95": [mean - half, mean + half],
+            "rel_pct": rel(mean), "rel_ci95_pct": [rel(mean - half), rel(mean + half)],
+            "significant": (mean - half > 0) or (mean + half < 0)}
+
+
+def comparisons(rows: list[dict], paper: dict) -> list[dict]:
+    """The paired comparisons of PAIRS whose two scenarios were both flown on the same seeds."""
+    by = {r["scenario"]: r for r in rows if "per_seed" in r}
+    out = []
+    for a, b in PAIRS:
+        if a not in by or b not in by or by[a]["seeds"] != by[b]["seeds"]:
+            continue
+        c = {"scenario": a, "baseline": b, "metrics": {}}
+        for m in METRICS:
+            c["metrics"][m] = paired_change(by[a]["per_seed"][m], by[b]["per_seed"][m])
+            pa, pb = (paper.get(a) or {}).get(m), (paper.get(b) or {}).get(m)
+            c["metrics"][m]["paper_rel_pct"] = 100.0 * (pa - pb) / pb if pa is not None and pb else None
+        out.append(c)
+    return out
 
 
 def paper_results() -> dict:
@@ -44,14 +84,18 @@ def run_table(seeds: int = 20, labels: list[str] | None = None, nmpc_method: str
             rows.append({"scenario": label, "error": str(e)})
             continue
         s = summarize(run.metrics)
+        df = run.metrics.sort_values("seed")
         failures = [(r["seed"], r["metrics"]["reason"]) for r in run.runs if not r["metrics"]["stable"]]
         rows.append({"scenario": label, "runs": s["runs"], "stable_runs": s["stable_runs"],
                      "unstable": [{"seed": int(k), "reason": why} for k, why in failures],
                      **{m: s[m] for m in METRICS if m in s}, "paper": paper.get(label),
+                     "seeds": [int(k) for k in df["seed"]],
+                     "per_seed": {m: [float(v) for v in df[m]] for m in METRICS},
                      "config": run.config, "wall_s": time.perf_counter() - t0})
         if progress:
             progress(label, rows[-1])
-    return {"seeds": list(range(seeds)), "nmpc_method": nmpc_method or "file", "rows": rows}
+    return {"seeds": list(range(seeds)), "nmpc_method": nmpc_method or "file", "rows": rows,
+            "comparisons": comparisons(rows, paper)}
 
 
 def _cell(row: dict, m: str) -> str:
@@ -75,6 +119,19 @@ def markdown(table: dict) -> str:
         for m in METRICS:
             cells += [_cell(r, m), f"{p[m]:.3f}" if m in p else "-"]
         lines.append(f"| {r['scenario']} | {r['stable_runs']}/{r['runs']} | " + " | ".join(cells) + " |")
+    if table.get("comparisons"):
+        lines += ["", f"Paired over the same {n} seeds: change of the mean, % of the baseline's mean "
+                      "[95 % CI]; * where the CI excludes zero.", "",
+                  "| comparison | " + " | ".join(f"{h} | paper" for h in HEADERS) + " |",
+                  "|---|" + "---|---|" * len(HEADERS)]
+        for c in table["comparisons"]:
+            cells = []
+            for m in METRICS:
+                v = c["metrics"][m]
+                lo, hi = v["rel_ci95_pct"]
+                cells.append(f"{v['rel_pct']:+.2f} % [{lo:+.2f}, {hi:+.2f}]{' *' if v['significant'] else ''}")
+                cells.append("-" if v["paper_rel_pct"] is None else f"{v['paper_rel_pct']:+.1f} %")
+            lines.append(f"| {c['scenario']} vs {c['baseline']} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
