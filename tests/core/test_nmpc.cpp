@@ -641,6 +641,31 @@ TEST(NmpcCApi, SetupStepCleanupAndMisuse) {
   Input uc;
   n.step(0.0, x0, up, p.mass, uc);
   for (int i = 0; i < 4; ++i) EXPECT_DOUBLE_EQ(u[i], uc(i));
+  {  // The sparse QP formulation through the C API: the same converged step (both to the KKT tolerance).
+    vtvl_nmpc_settings ss = s;
+    ss.qp_formulation = VTVL_NMPC_QP_SPARSE;
+    ss.tolerance = 1e-9;
+    vtvl_nmpc_settings sc2 = s;
+    sc2.qp_formulation = VTVL_NMPC_QP_CONDENSED;
+    sc2.tolerance = 1e-9;
+    vtvl_nmpc_workspace *hs = nullptr, *hc = nullptr;
+    ASSERT_EQ(vtvl_nmpc_setup(vj.c_str(), cj.c_str(), sj.c_str(), &ss, &hs), VTVL_OK) << vtvl_last_error_message();
+    ASSERT_EQ(vtvl_nmpc_setup(vj.c_str(), cj.c_str(), sj.c_str(), &sc2, &hc), VTVL_OK) << vtvl_last_error_message();
+    double us[4], ucd[4];
+    vtvl_nmpc_info is, ic;
+    ASSERT_EQ(vtvl_nmpc_step(hs, 0.0, x0.data(), up.data(), p.mass, us, &is), VTVL_OK);
+    ASSERT_EQ(vtvl_nmpc_step(hc, 0.0, x0.data(), up.data(), p.mass, ucd, &ic), VTVL_OK);
+    EXPECT_EQ(is.status, VTVL_NMPC_SOLVED);
+    EXPECT_EQ(ic.status, VTVL_NMPC_SOLVED);
+    for (int i = 0; i < 4; ++i) EXPECT_NEAR(us[i], ucd[i], 1e-6) << "input " << i;
+    vtvl_nmpc_cleanup(hs);
+    vtvl_nmpc_cleanup(hc);
+    ss.qp_formulation = static_cast<vtvl_nmpc_qp_formulation>(3);
+    vtvl_nmpc_workspace* hb = nullptr;
+    EXPECT_EQ(vtvl_nmpc_setup(vj.c_str(), cj.c_str(), sj.c_str(), &ss, &hb), VTVL_ERROR_INVALID_INPUT);
+    EXPECT_NE(std::string(vtvl_last_error_message()).find("qp_formulation"), std::string::npos);
+    EXPECT_EQ(hb, nullptr);
+  }
   // Garbage state: OK call, failure status, safe finite command.
   State bad = x0;
   bad(0) = NAN;

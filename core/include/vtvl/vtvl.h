@@ -62,6 +62,12 @@ typedef enum vtvl_nmpc_method {
   VTVL_NMPC_METHOD_RTI = 2        /* real-time iteration */
 } vtvl_nmpc_method;
 
+typedef enum vtvl_nmpc_qp_formulation {
+  VTVL_NMPC_QP_FROM_FILE = 0, /* controller.json nmpc.solver.qp_formulation (default condensed) */
+  VTVL_NMPC_QP_CONDENSED = 1, /* states eliminated: a small dense-structured KKT (the default) */
+  VTVL_NMPC_QP_SPARSE = 2     /* the multiple-shooting QP over states and inputs */
+} vtvl_nmpc_qp_formulation;
+
 /* Overrides of the controller file; vtvl_nmpc_default_settings keeps the file's values. */
 typedef struct vtvl_nmpc_settings {
   vtvl_nmpc_method method;  /* SQP or RTI, or as in the file */
@@ -70,6 +76,7 @@ typedef struct vtvl_nmpc_settings {
   double max_solve_time_s;  /* wall-time cap per step [s]; 0 = none, < 0 = default (0.05 s) */
   int rk4_substeps;         /* RK4 substeps per sample; 0 = from the file */
   int velocity_reference_zero; /* 1: v_r = 0; 0: v_r = d p_r / dt */
+  vtvl_nmpc_qp_formulation qp_formulation; /* condensed or sparse QP, or as in the file */
 } vtvl_nmpc_settings;
 
 /* Statistics of a step. */

@@ -51,6 +51,7 @@ void vtvl_nmpc_default_settings(vtvl_nmpc_settings* s) {
   s->max_solve_time_s = -1;
   s->rk4_substeps = 0;
   s->velocity_reference_zero = 0;
+  s->qp_formulation = VTVL_NMPC_QP_FROM_FILE;
 }
 
 vtvl_error vtvl_nmpc_setup(const char* vehicle_json, const char* controller_json, const char* scenario_json,
@@ -73,6 +74,10 @@ vtvl_error vtvl_nmpc_setup(const char* vehicle_json, const char* controller_json
     if (o.max_solve_time_s >= 0) s.max_solve_time_s = o.max_solve_time_s;
     if (o.rk4_substeps > 0) s.rk4_substeps = o.rk4_substeps;
     if (o.velocity_reference_zero) s.velocity_reference = vtvl::NmpcVelocityReference::zero;
+    if (o.qp_formulation == VTVL_NMPC_QP_CONDENSED) s.qp_formulation = vtvl::NmpcQpFormulation::condensed;
+    else if (o.qp_formulation == VTVL_NMPC_QP_SPARSE) s.qp_formulation = vtvl::NmpcQpFormulation::sparse;
+    else if (o.qp_formulation != VTVL_NMPC_QP_FROM_FILE)
+      return fail(VTVL_ERROR_INVALID_INPUT, "settings.qp_formulation: unknown value");
     auto ws = std::make_unique<vtvl_nmpc_workspace>();
     if (scenario_json) {
       const vtvl::ScenarioParams scenario = vtvl::parse_scenario_json(scenario_json, "<scenario>");
