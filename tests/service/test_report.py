@@ -46,3 +46,25 @@ def test_report_flies_the_best_point_per_objective(tmp_path):
     assert f"best landing_error_xy_m = 0.1: task {t2['task_id']}" in html
     assert any(k.startswith("Pareto front") for k in p.imgs)
     assert re.search(r"<tr id='point-%d'" % t1["task_id"], html) and "w_position_xy" in html
+
+
+def test_cli_report_from_a_local_store(tmp_path, capsys):
+    from vtvl.cli import main
+    doc = json.loads((REPO / "jobs" / "studies" / "paper-weights.json").read_text())
+    rs = load_study(doc, base_dir=REPO / "jobs" / "studies")
+    store = Store(tmp_path / "s.db")
+    sid, _ = create_study(store, rs)
+    t1 = store.tasks(sid)[0]
+    store.add_pareto_point(sid, t1["task_id"], rs.initial_values(),
+                           {"fuel_used_kg": 0.10, "landing_error_xy_m": 0.2}, {}, {}, True)
+    out = tmp_path / "r" / "report.html"
+    assert main(["study", "report", str(sid), "--db", str(tmp_path / "s.db"), "-o", str(out)]) == 0
+    text = out.read_text()
+    assert "<tr id='point-%d'" % t1["task_id"] in text and "Pareto front" in text
+    assert not list(out.parent.glob("*.tmp"))
+    # a missing store or study: exit 2 with the file named, nothing written
+    assert main(["study", "report", str(sid), "--db", str(tmp_path / "none.db"), "-o", str(tmp_path / "x.html")]) == 2
+    assert main(["study", "report", "99", "--db", str(tmp_path / "s.db"), "-o", str(tmp_path / "y.html")]) == 2
+    err = capsys.readouterr().err
+    assert "none.db: no such store" in err and "no study 99" in err
+    assert not (tmp_path / "x.html").exists() and not (tmp_path / "y.html").exists()

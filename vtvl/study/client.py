@@ -4,6 +4,7 @@
     vtvl study status [ID] --url URL [--token T]            one study, or the token's list
     vtvl study watch ID --url URL [--token T]               live progress bar from SSE
     vtvl study report ID -o FILE --url URL [--token T]      the HTML report
+    vtvl study report ID -o FILE --db FILE                  the same, built from a local store
 
 The token may also come from ``VTVL_TOKEN``, the URL from ``VTVL_URL``.
 :func:`iter_events` is the SSE reader: it reconnects with ``Last-Event-ID``
@@ -199,14 +200,29 @@ def cmd_watch(args) -> int:
 
 
 def cmd_report(args) -> int:
-    import httpx
-    url, token = _conn(args)
-    r = httpx.get(f"{url}/v1/studies/{args.study_id}/report", headers=_headers(token), timeout=600)
-    _check(r)
+    if getattr(args, "db", None):  # a local store: the same report, built here
+        from vtvl.study.report import build_report
+        from vtvl.study.store import Store
+        if not Path(args.db).is_file():
+            print(f"vtvl: error: {args.db}: no such store", file=sys.stderr)
+            return 2
+        store = Store(args.db)
+        try:
+            store.get_study(args.study_id)
+        except KeyError:
+            print(f"vtvl: error: {args.db}: no study {args.study_id}", file=sys.stderr)
+            return 2
+        text = build_report(store, args.study_id)
+    else:
+        import httpx
+        url, token = _conn(args)
+        r = httpx.get(f"{url}/v1/studies/{args.study_id}/report", headers=_headers(token), timeout=600)
+        _check(r)
+        text = r.text
     out = Path(args.output)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_suffix(out.suffix + ".tmp")
-    tmp.write_text(r.text)
+    tmp.write_text(text)
     tmp.replace(out)
     print(f"  report: {out}")
     return 0
@@ -230,8 +246,9 @@ def register(sub) -> None:
     add_connection(p)
     p.set_defaults(func=cmd_watch)
 
-    p = sub.add_parser("report", help="download a study's HTML report")
+    p = sub.add_parser("report", help="a study's HTML report, from a service (--url) or a local store (--db)")
     p.add_argument("study_id", type=int)
     p.add_argument("-o", "--output", required=True, help="HTML file to write")
+    p.add_argument("--db", default=None, help="build it from this local SQLite store instead of a service")
     add_connection(p)
     p.set_defaults(func=cmd_report)
