@@ -112,7 +112,15 @@ def compare(steps: int = 100, quiet: bool = False) -> dict:
         "casadi IPOPT": ca.nlpsol("ip", "ipopt", nlp, {"ipopt.tol": 1e-6, "ipopt.print_level": 0, "print_time": False,
                                                         "ipopt.warm_start_init_point": "yes"}),
     }
-    sqp_opts = {"qpsol": "qrqp", "hessian_approximation": "gauss-newton", "print_time": False,
+    # Gauss-Newton: sqpmethod knows only "exact" and "limited-memory" (any other string falls back to a
+    # dense BFGS matrix), so the GN Hessian is given as hess_lag. The OCP's cost is a sum of squares of
+    # outputs and inputs that are linear in (x, u, eps), so GN = the objective's (constant) Hessian, the
+    # constraints' curvature dropped - exactly what our SQP uses.
+    lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", nlp["g"].shape[0])
+    hess_f, _ = ca.hessian(nlp["f"], nlp["x"])
+    gn_hess = ca.Function("nlp_hess_l", [nlp["x"], nlp["p"], lam_f, lam_g], [lam_f * hess_f],
+                          ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
+    sqp_opts = {"qpsol": "qrqp", "hess_lag": gn_hess, "print_time": False,
                 "print_iteration": False, "print_header": False, "print_status": False, "tol_du": 1e-6,
                 "tol_pr": 1e-6, "qpsol_options": {"print_iter": False, "print_header": False, "error_on_fail": False}}
     solvers["casadi sqpmethod+qrqp GN full"] = ca.nlpsol("sqp", "sqpmethod", nlp, dict(sqp_opts, max_iter=50))
