@@ -96,6 +96,55 @@ def test_pareto_set_of_two_quadratics_is_non_dominated(tmp_path, local):
     assert 0.85 * exact < hv <= exact + 1e-9
 
 
+def test_design_map_holds_every_evaluated_design_and_its_own_front(tmp_path, local):
+    """The map of every design evaluated on all seeds: the task optima are in it, its non-dominated flags are
+    right by brute force, and (two quadratics with a known front) its front lies on the analytic one."""
+    from vtvl.study.pareto import hypervolume
+    from vtvl.study.runner import design_map
+    doc = rosenbrock(evaluator="vtvl.study.analytic:two_quadratics", constraints=[],
+                     objectives=[{"metric": "f1"}, {"metric": "f2"}])
+    doc["pareto"] = {"weighted_sum": {"divisions": 2}, "reference_point": [1.5, 1.5]}
+    doc["optimizer"] = {"max_evaluations": 30, "ftol_rel": 1e-10, "xtol_rel": 1e-8, "fd_step": 1e-6}
+    store = Store(tmp_path / "m.db")
+    sid, rs = create_study(store, doc)
+    summary = run_study(store, sid, local)
+    m = design_map(store, sid)
+    designs = m["designs"]
+    # one row per distinct design of the evaluations table, each on every seed
+    with sqlite3.connect(tmp_path / "m.db") as c:
+        distinct = c.execute("SELECT COUNT(DISTINCT design_json) FROM evaluations WHERE study_id = ?",
+                             (sid,)).fetchone()[0]
+    assert len(designs) == distinct > len(store.tasks(sid))
+    # the task optima are in the map with the same objectives
+    for p in store.pareto_points(sid, non_dominated_only=False):
+        hits = [d for d in designs if d["design"] == p["design"]]
+        assert len(hits) == 1 and hits[0]["objectives"] == pytest.approx(p["objectives"], abs=1e-12)
+    # dominance by brute force over the feasible designs
+    feas = [d for d in designs if d["feasible"]]
+    pts = [(d["objectives"]["f1"], d["objectives"]["f2"]) for d in feas]
+    for d, a in zip(feas, pts):
+        assert d["dominated"] == any(dominates(b, a) or (b == a and e is not d and feas.index(e) < feas.index(d))
+                                     for e, b in zip(feas, pts))
+    nd = [a for d, a in zip(feas, pts) if not d["dominated"]]
+    # more points than the task optima, never less hypervolume; every point on or above the analytic front
+    assert m["hypervolume"] == pytest.approx(hypervolume(nd, [1.5, 1.5]))
+    assert m["hypervolume"] >= summary["hypervolume"] - 1e-12
+    for f1, f2 in pts:
+        assert f2 >= (1 - math.sqrt(min(f1, 1.0))) ** 2 - 1e-9
+    # the report draws the map and says how many designs it holds
+    from vtvl.study.report import build_report
+    html = build_report(store, sid)
+    assert f"<p id='design-map'>{len(designs)} designs evaluated on every seed" in html
+    assert f"{len(feas)} feasible, {len(nd)} non-dominated" in html and "alt='design map f1 vs f2'" in html
+    # and the CLI exports it
+    import pandas as pd
+    from vtvl.cli import main
+    assert main(["study", "pareto", str(sid), "--db", str(tmp_path / "m.db"), "--designs",
+                 "--csv", str(tmp_path / "map.csv")]) == 0
+    df = pd.read_csv(tmp_path / "map.csv")
+    assert len(df) == len(designs) and int((df["feasible"] & ~df["dominated"]).sum()) == len(nd)
+
+
 def test_tiny_nmpc_weight_study_converges(tmp_path, local):
     """Two NMPC weights, two seeds, a 10 s flight of scenario I (real closed-loop evaluations)."""
     doc = {

@@ -121,7 +121,14 @@ def cmd_pareto(args) -> int:
     except KeyError as e:
         print(f"vtvl: error: {e.args[0]}", file=sys.stderr)
         return 2
-    df = pareto_frame(store, args.study_id, all_points=args.all)
+    if args.designs:
+        from vtvl.study.runner import design_map_frame
+        df = design_map_frame(store, args.study_id)
+        nd = int((df["feasible"] & ~df["dominated"]).sum()) if len(df) else 0
+        print(f"  design map: {len(df)} designs evaluated on every seed, "
+              f"{int(df['feasible'].sum()) if len(df) else 0} feasible, {nd} non-dominated")
+    else:
+        df = pareto_frame(store, args.study_id, all_points=args.all)
     if args.csv:
         df.to_csv(args.csv, index=False)
         print(f"  csv: {args.csv}")
@@ -180,6 +187,9 @@ def register(subparsers) -> argparse.ArgumentParser:
     out.add_argument("--csv", default=None, help="write the points as CSV")
     out.add_argument("--parquet", default=None, help="write the points as Parquet")
     par.add_argument("--all", action="store_true", help="every task's point, dominated and infeasible too")
+    par.add_argument("--designs", action="store_true",
+                     help="every design evaluated on all seeds (iterates and finite-difference points), "
+                          "with its own non-dominated flags, instead of the task optima")
     par.set_defaults(func=cmd_pareto)
 
     exp = sub.add_parser("export", help="write the selected design's controller / vehicle file")

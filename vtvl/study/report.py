@@ -2,7 +2,9 @@
 
 Sections: the summary (state, tasks, evaluations, hypervolume); the Pareto
 front in every pair of objectives (non-dominated points labelled by task,
-dominated and infeasible ones grey); the convergence history of every task
+dominated and infeasible ones grey); the map of every design evaluated on all
+seeds (coloured by the first integer variable, its own non-dominated set
+ringed); the convergence history of every task
 (scalarised objective per optimizer request, best feasible so far); the
 chosen designs' parameters and objectives (one table row per non-dominated
 point, ``id="point-<task_id>"``, and the point the study's select weights
@@ -68,6 +70,44 @@ def _pareto_figures(names: list[str], all_points: list[dict]) -> list[tuple[str,
         ax.grid(alpha=0.3)
         fig.tight_layout()
         out.append((f"{names[i]} vs {names[j]}" if i != j else names[i], _png(fig)))
+    return out
+
+
+def _design_map_figures(names: list[str], dmap: dict, color_by: Optional[str]) -> list[tuple[str, str]]:
+    """Every evaluated design in each pair of objectives: feasible ones coloured by `color_by` (an integer
+    variable such as the engine count), the non-dominated ones of the whole map ringed, infeasible grey."""
+    plt = _plt()
+    designs = dmap["designs"]
+    levels = sorted({d["design"].get(color_by) for d in designs if color_by}, key=lambda v: (v is None, v))
+    colour = {v: f"C{k % 10}" for k, v in enumerate(levels)}
+    out = []
+    for i, j in itertools.combinations(range(len(names)), 2):
+        fig, ax = plt.subplots(figsize=(5.5, 4.2))
+        xi = [d for d in designs if not d["feasible"] and all(math.isfinite(d["objectives"][m]) for m in names)]
+        ax.scatter([d["objectives"][names[i]] for d in xi], [d["objectives"][names[j]] for d in xi], c="0.8",
+                   marker="x", s=10, label="infeasible", zorder=1)
+        for v in levels or [None]:
+            fd = [d for d in designs if d["feasible"] and (color_by is None or d["design"].get(color_by) == v)]
+            ax.scatter([d["objectives"][names[i]] for d in fd], [d["objectives"][names[j]] for d in fd], s=12,
+                       c=colour.get(v, "C0"), alpha=0.55, label=f"{color_by} = {v}" if color_by else "feasible",
+                       zorder=2)
+        nd = [d for d in designs if d["feasible"] and not d["dominated"]]
+        ax.scatter([d["objectives"][names[i]] for d in nd], [d["objectives"][names[j]] for d in nd], s=40,
+                   facecolors="none", edgecolors="k", linewidths=0.9, label="non-dominated (all objectives)",
+                   zorder=3)
+        feas = [d for d in designs if d["feasible"]]
+        if feas:  # frame the feasible designs; infeasible ones far out (crashed flights) would squash them
+            for m, setter in ((names[i], ax.set_xlim), (names[j], ax.set_ylim)):
+                lo, hi = min(d["objectives"][m] for d in feas), max(d["objectives"][m] for d in feas)
+                pad = 0.08 * (hi - lo) if hi > lo else 0.05 * (abs(hi) or 1.0)
+                setter(lo - pad, hi + pad)
+        ax.set_xlabel(names[i])
+        ax.set_ylabel(names[j])
+        ax.set_title(f"{names[i]} vs {names[j]}")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        out.append((f"{names[i]} vs {names[j]}", _png(fig)))
     return out
 
 
@@ -187,6 +227,27 @@ def build_report(store: Store, study_id: int, trajectories: bool = True) -> str:
                          "</figcaption></figure>")
     else:
         parts.append("<p class='note'>No point yet.</p>")
+
+    # the map of every evaluated design
+    parts.append("<h2>Every evaluated design</h2>")
+    try:
+        from vtvl.study.runner import design_map
+        dmap = design_map(store, study_id)
+    except Exception as ex:  # noqa: BLE001 - the report still comes out
+        dmap = {"designs": []}
+        parts.append(f"<p class='note'>The design map could not be built: {e(str(ex))}</p>")
+    if dmap["designs"] and len(names) > 1:
+        ints = [v["name"] for v in spec.get("variables", []) if v.get("type") == "integer"]
+        nd = [d for d in dmap["designs"] if d["feasible"] and not d["dominated"]]
+        parts.append(f"<p id='design-map'>{len(dmap['designs'])} designs evaluated on every seed (the optimizers' "
+                     f"iterates and finite-difference points), {sum(d['feasible'] for d in dmap['designs'])} "
+                     f"feasible, {len(nd)} non-dominated among them; hypervolume {_fmt(dmap['hypervolume'])} "
+                     f"(the task optima alone: {_fmt(hv)}).</p>")
+        for title, src in _design_map_figures(names, dmap, ints[0] if ints else None):
+            parts.append(f"<figure><img alt='design map {e(title)}' src='{src}'><figcaption>{e(title)}"
+                         "</figcaption></figure>")
+    elif not dmap["designs"]:
+        parts.append("<p class='note'>No design evaluated on every seed yet.</p>")
 
     # convergence
     parts.append("<h2>Convergence</h2>")

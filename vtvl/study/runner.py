@@ -614,6 +614,68 @@ def export_design(store: Store, study_id: int, controller_file=None, vehicle_fil
     return {"point": point, "written": written}
 
 
+def design_map(store: Store, study_id: int) -> dict:
+    """Every design the study evaluated on all of its seeds - the optimizers' iterates and their
+    finite-difference points - with its Monte Carlo objectives and its feasibility under the study's
+    constraints (a task's epsilon limits are that task's business, not the design's), and which of the
+    feasible ones no other evaluated design dominates.
+
+    The task optima (`pareto_points`) are a subset of this map; the map is the wider picture of the design
+    space the same flights bought. Returns {"objectives": names, "designs": [{design, objectives,
+    feasible, dominated, task_id, failed_seeds}], "hypervolume", "reference_point"}. Evaluations are
+    attributed to the study that computed them first (the store shares them by key), so designs a study
+    found cached from another study are counted there.
+    """
+    study = store.get_study(study_id)
+    rs = load_study(study["spec"])
+    names = [o.metric for o in rs.study.objectives]
+    tasks = store.tasks(study_id)
+    out = {"objectives": names, "designs": [], "hypervolume": 0.0, "reference_point": None}
+    if not tasks:
+        return out
+    problem = TaskProblem(rs, tasks[0], store, study_id, executor=None)  # its aggregation, not its request
+    seeds = [int(s) for s in problem.seeds]
+    groups: dict[str, dict] = {}
+    for e in store.evaluations(study_id):
+        g = groups.setdefault(canonical_json(e["design"]), {"design": e["design"], "task_id": e["task_id"],
+                                                            "recs": {}})
+        g["recs"].setdefault(int(e["seed"]), e)
+    tol = rs.study.optimizer.constraint_tol
+    rows = []
+    for g in groups.values():
+        if not all(sd in g["recs"] for sd in seeds):
+            continue  # a batch cut off mid-way: not a Monte Carlo estimate
+        res = problem._aggregate(g["design"], rs.design_documents(g["design"]), [g["recs"][sd] for sd in seeds])
+        objs = [res.objectives.get(m, math.nan) for m in names]
+        feasible = (res.failed_seeds == 0 and all(math.isfinite(v) for v in objs)
+                    and all(x <= tol for c in res.constraints.values() for x in c["g"]))
+        rows.append({"design": g["design"], "objectives": dict(zip(names, objs)), "feasible": feasible,
+                     "dominated": True, "task_id": g["task_id"], "failed_seeds": res.failed_seeds})
+    feas = [r for r in rows if r["feasible"]]
+    pts = [[r["objectives"][m] for m in names] for r in feas]
+    for i in pareto_math.non_dominated(pts):
+        feas[i]["dominated"] = False
+    nd = [pts[i] for i, r in enumerate(feas) if not r["dominated"]]
+    ref = (rs.study.pareto.reference_point if rs.study.pareto and rs.study.pareto.reference_point
+           else (pareto_math.default_reference(nd) if nd else None))
+    out.update(designs=rows, reference_point=list(ref) if ref else None,
+               hypervolume=pareto_math.hypervolume(nd, ref) if ref and nd else 0.0)
+    return out
+
+
+def design_map_frame(store: Store, study_id: int):
+    """design_map as a DataFrame: task_id, feasible, dominated, failed_seeds, design.*, objective.*."""
+    import pandas as pd
+    rows = []
+    for d in design_map(store, study_id)["designs"]:
+        row = {"task_id": d["task_id"], "feasible": d["feasible"], "dominated": d["dominated"],
+               "failed_seeds": d["failed_seeds"]}
+        row.update({f"design.{k}": v for k, v in d["design"].items()})
+        row.update({f"objective.{k}": v for k, v in d["objectives"].items()})
+        rows.append(row)
+    return pd.DataFrame(rows, columns=None if rows else ["task_id", "feasible", "dominated", "failed_seeds"])
+
+
 def pareto_frame(store: Store, study_id: int, all_points: bool = False):
     """The study's Pareto points as a DataFrame: design, objectives, feasibility, reported columns."""
     import pandas as pd
