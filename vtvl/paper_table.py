@@ -38,13 +38,14 @@ def paired_change(x: list[float], base: list[float]) -> dict:
         raise ValueError(f"paired comparison needs equal, non-empty seed lists (got {n} and {len(base)})")
     d = [a - b for a, b in zip(x, base)]
     mean = sum(d) / n
-    std = math.sqrt(sum((v - mean) ** 2 for v in d) / (n - 1)) if n > 1 else 0.0
-    half = t_quantile_975(n - 1) * std / math.sqrt(n) if n > 1 else 0.0
+    # one seed has no spread to judge by: no interval, nothing significant
+    half = t_quantile_975(n - 1) * math.sqrt(sum((v - mean) ** 2 for v in d) / (n - 1)) / math.sqrt(n) \
+        if n > 1 else math.nan
     ref = sum(base) / n
     rel = (lambda v: 100.0 * v / ref) if ref != 0 else (lambda v: math.nan)
     return {"diff_mean": mean, "diff_ci95": [mean - half, mean + half],
             "rel_pct": rel(mean), "rel_ci95_pct": [rel(mean - half), rel(mean + half)],
-            "significant": (mean - half > 0) or (mean + half < 0)}
+            "significant": n > 1 and ((mean - half > 0) or (mean + half < 0))}
 
 
 def comparisons(rows: list[dict], paper: dict) -> list[dict]:
@@ -120,8 +121,8 @@ def markdown(table: dict) -> str:
             cells += [_cell(r, m), f"{p[m]:.3f}" if m in p else "-"]
         lines.append(f"| {r['scenario']} | {r['stable_runs']}/{r['runs']} | " + " | ".join(cells) + " |")
     if table.get("comparisons"):
-        lines += ["", f"Paired over the same {n} seeds: change of the mean, % of the baseline's mean "
-                      "[95 % CI]; * where the CI excludes zero.", "",
+        lines += ["", f"Paired over the same {n} seeds: mean per-seed change, in % of the baseline's "
+                      "mean [95 % CI of the paired difference, in the same units]; * where the CI excludes zero.", "",
                   "| comparison | " + " | ".join(f"{h} | paper" for h in HEADERS) + " |",
                   "|---|" + "---|---|" * len(HEADERS)]
         for c in table["comparisons"]:

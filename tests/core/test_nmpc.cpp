@@ -658,6 +658,19 @@ TEST(NmpcCApi, SetupStepCleanupAndMisuse) {
     EXPECT_EQ(is.status, VTVL_NMPC_SOLVED);
     EXPECT_EQ(ic.status, VTVL_NMPC_SOLVED);
     for (int i = 0; i < 4; ++i) EXPECT_NEAR(us[i], ucd[i], 1e-6) << "input " << i;
+    // ... and each is bit for bit the C++ controller with that formulation: the field takes effect.
+    for (const NmpcQpFormulation f : {NmpcQpFormulation::sparse, NmpcQpFormulation::condensed}) {
+      NmpcSettings nf = ns;
+      nf.qp_formulation = f;
+      nf.tolerance = 1e-9;
+      Nmpc nn;
+      nn.setup(p.vehicle, nf, &sc.reference);
+      Input uf;
+      nn.step(0.0, x0, up, p.mass, uf);
+      const double* want = f == NmpcQpFormulation::sparse ? us : ucd;
+      for (int i = 0; i < 4; ++i) EXPECT_DOUBLE_EQ(want[i], uf(i)) << to_string(f) << " input " << i;
+      EXPECT_EQ(nn.info().qp_iterations, f == NmpcQpFormulation::sparse ? is.qp_iterations : ic.qp_iterations);
+    }
     vtvl_nmpc_cleanup(hs);
     vtvl_nmpc_cleanup(hc);
     ss.qp_formulation = static_cast<vtvl_nmpc_qp_formulation>(3);

@@ -68,3 +68,11 @@ def test_comparisons_carry_the_papers_claims():
     assert abs(cs[("IV", "II")]["metrics"]["fuel_used_kg"]["diff_mean"] - 1 / 3) < 1e-12
     md = markdown({"seeds": [0, 1, 2], "rows": [], "comparisons": list(cs.values())})
     assert "| IV vs II |" in md and "-72.1 %" in md
+
+
+def test_one_seed_has_no_interval_and_nothing_significant():
+    import math
+    from vtvl.paper_table import paired_change
+    c = paired_change([0.1], [0.2])
+    assert c["diff_mean"] == -0.1 and not c["significant"]
+    assert all(math.isnan(v) for v in c["diff_ci95"] + c["rel_ci95_pct"])

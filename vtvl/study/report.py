@@ -248,6 +248,9 @@ def build_report(store: Store, study_id: int, trajectories: bool = True) -> str:
                          "</figcaption></figure>")
     elif not dmap["designs"]:
         parts.append("<p class='note'>No design evaluated on every seed yet.</p>")
+    else:
+        parts.append(f"<p class='note'>{len(dmap['designs'])} designs evaluated on every seed; one objective has "
+                     "no pairs to draw (see the table above).</p>")
 
     # convergence
     parts.append("<h2>Convergence</h2>")

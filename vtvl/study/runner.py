@@ -620,11 +620,13 @@ def design_map(store: Store, study_id: int) -> dict:
     constraints (a task's epsilon limits are that task's business, not the design's), and which of the
     feasible ones no other evaluated design dominates.
 
-    The task optima (`pareto_points`) are a subset of this map; the map is the wider picture of the design
-    space the same flights bought. Returns {"objectives": names, "designs": [{design, objectives,
-    feasible, dominated, task_id, failed_seeds}], "hypervolume", "reference_point"}. Evaluations are
-    attributed to the study that computed them first (the store shares them by key), so designs a study
-    found cached from another study are counted there.
+    The map is the wider picture of the design space the same flights bought; the task optima
+    (`pareto_points`) are normally among its designs. Returns {"objectives": names, "designs": [{design,
+    code_version, objectives, feasible, dominated, task_id, failed_seeds}], "hypervolume",
+    "reference_point"} (the reference of the study's own hypervolume, so the two compare). A design is
+    aggregated per code version (a study resumed after a rebuild keeps the builds apart). Evaluations
+    belong to the study that computed them first (the store shares them by key): designs a study found
+    cached from another study are in that study's map, not in this one's.
     """
     study = store.get_study(study_id)
     rs = load_study(study["spec"])
@@ -637,8 +639,9 @@ def design_map(store: Store, study_id: int) -> dict:
     seeds = [int(s) for s in problem.seeds]
     groups: dict[str, dict] = {}
     for e in store.evaluations(study_id):
-        g = groups.setdefault(canonical_json(e["design"]), {"design": e["design"], "task_id": e["task_id"],
-                                                            "recs": {}})
+        g = groups.setdefault(canonical_json([e["code_version"], e["design"]]),
+                              {"design": e["design"], "code_version": e["code_version"], "task_id": e["task_id"],
+                               "recs": {}})
         g["recs"].setdefault(int(e["seed"]), e)
     tol = rs.study.optimizer.constraint_tol
     rows = []
@@ -649,15 +652,15 @@ def design_map(store: Store, study_id: int) -> dict:
         objs = [res.objectives.get(m, math.nan) for m in names]
         feasible = (res.failed_seeds == 0 and all(math.isfinite(v) for v in objs)
                     and all(x <= tol for c in res.constraints.values() for x in c["g"]))
-        rows.append({"design": g["design"], "objectives": dict(zip(names, objs)), "feasible": feasible,
-                     "dominated": True, "task_id": g["task_id"], "failed_seeds": res.failed_seeds})
+        rows.append({"design": g["design"], "code_version": g["code_version"], "objectives": dict(zip(names, objs)),
+                     "feasible": feasible, "dominated": True, "task_id": g["task_id"],
+                     "failed_seeds": res.failed_seeds})
     feas = [r for r in rows if r["feasible"]]
     pts = [[r["objectives"][m] for m in names] for r in feas]
     for i in pareto_math.non_dominated(pts):
         feas[i]["dominated"] = False
     nd = [pts[i] for i, r in enumerate(feas) if not r["dominated"]]
-    ref = (rs.study.pareto.reference_point if rs.study.pareto and rs.study.pareto.reference_point
-           else (pareto_math.default_reference(nd) if nd else None))
+    ref = store.hypervolume(study_id)[1] or (pareto_math.default_reference(nd) if nd else None)
     out.update(designs=rows, reference_point=list(ref) if ref else None,
                hypervolume=pareto_math.hypervolume(nd, ref) if ref and nd else 0.0)
     return out
@@ -668,8 +671,8 @@ def design_map_frame(store: Store, study_id: int):
     import pandas as pd
     rows = []
     for d in design_map(store, study_id)["designs"]:
-        row = {"task_id": d["task_id"], "feasible": d["feasible"], "dominated": d["dominated"],
-               "failed_seeds": d["failed_seeds"]}
+        row = {"task_id": d["task_id"], "code_version": d["code_version"], "feasible": d["feasible"],
+               "dominated": d["dominated"], "failed_seeds": d["failed_seeds"]}
         row.update({f"design.{k}": v for k, v in d["design"].items()})
         row.update({f"objective.{k}": v for k, v in d["objectives"].items()})
         rows.append(row)
