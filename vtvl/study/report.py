@@ -78,29 +78,34 @@ def _design_map_figures(names: list[str], dmap: dict, color_by: Optional[str]) -
     variable such as the engine count), the non-dominated ones of the whole map ringed, infeasible grey."""
     plt = _plt()
     designs = dmap["designs"]
-    levels = sorted({d["design"].get(color_by) for d in designs if color_by}, key=lambda v: (v is None, v))
-    colour = {v: f"C{k % 10}" for k, v in enumerate(levels)}
+    infeasible = [d for d in designs if not d["feasible"] and all(math.isfinite(d["objectives"][m]) for m in names)]
+    feasible = [d for d in designs if d["feasible"]]
+    front = [d for d in feasible if not d["dominated"]]
+    levels = sorted({d["design"].get(color_by) for d in designs}, key=lambda v: (v is None, v)) if color_by else [None]
+    by_level = [(v, [d for d in feasible if color_by is None or d["design"].get(color_by) == v]) for v in levels]
+    # frame the feasible designs; infeasible ones far out (crashed flights) would squash them
+    limits = {}
+    for m in names:
+        if feasible:
+            lo, hi = min(d["objectives"][m] for d in feasible), max(d["objectives"][m] for d in feasible)
+            pad = 0.08 * (hi - lo) if hi > lo else 0.05 * (abs(hi) or 1.0)
+            limits[m] = (lo - pad, hi + pad)
+
+    def xy(ds, i, j):
+        return [d["objectives"][names[i]] for d in ds], [d["objectives"][names[j]] for d in ds]
+
     out = []
     for i, j in itertools.combinations(range(len(names)), 2):
         fig, ax = plt.subplots(figsize=(5.5, 4.2))
-        xi = [d for d in designs if not d["feasible"] and all(math.isfinite(d["objectives"][m]) for m in names)]
-        ax.scatter([d["objectives"][names[i]] for d in xi], [d["objectives"][names[j]] for d in xi], c="0.8",
-                   marker="x", s=10, label="infeasible", zorder=1)
-        for v in levels or [None]:
-            fd = [d for d in designs if d["feasible"] and (color_by is None or d["design"].get(color_by) == v)]
-            ax.scatter([d["objectives"][names[i]] for d in fd], [d["objectives"][names[j]] for d in fd], s=12,
-                       c=colour.get(v, "C0"), alpha=0.55, label=f"{color_by} = {v}" if color_by else "feasible",
-                       zorder=2)
-        nd = [d for d in designs if d["feasible"] and not d["dominated"]]
-        ax.scatter([d["objectives"][names[i]] for d in nd], [d["objectives"][names[j]] for d in nd], s=40,
-                   facecolors="none", edgecolors="k", linewidths=0.9, label="non-dominated (all objectives)",
-                   zorder=3)
-        feas = [d for d in designs if d["feasible"]]
-        if feas:  # frame the feasible designs; infeasible ones far out (crashed flights) would squash them
-            for m, setter in ((names[i], ax.set_xlim), (names[j], ax.set_ylim)):
-                lo, hi = min(d["objectives"][m] for d in feas), max(d["objectives"][m] for d in feas)
-                pad = 0.08 * (hi - lo) if hi > lo else 0.05 * (abs(hi) or 1.0)
-                setter(lo - pad, hi + pad)
+        ax.scatter(*xy(infeasible, i, j), c="0.8", marker="x", s=10, label="infeasible", zorder=1)
+        for k, (v, ds) in enumerate(by_level):
+            ax.scatter(*xy(ds, i, j), s=12, c=f"C{k % 10}", alpha=0.55,
+                       label=f"{color_by} = {v}" if color_by else "feasible", zorder=2)
+        ax.scatter(*xy(front, i, j), s=40, facecolors="none", edgecolors="k", linewidths=0.9,
+                   label="non-dominated (all objectives)", zorder=3)
+        if limits:
+            ax.set_xlim(*limits[names[i]])
+            ax.set_ylim(*limits[names[j]])
         ax.set_xlabel(names[i])
         ax.set_ylabel(names[j])
         ax.set_title(f"{names[i]} vs {names[j]}")

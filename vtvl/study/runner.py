@@ -666,17 +666,22 @@ def design_map(store: Store, study_id: int) -> dict:
     return out
 
 
+def _flat_row(head: dict, design: dict, objectives: dict, reported: Optional[dict] = None) -> dict:
+    """One table row of a point: the head columns, then design.*, objective.* (and reported.*)."""
+    row = dict(head)
+    row.update({f"design.{k}": v for k, v in design.items()})
+    row.update({f"objective.{k}": v for k, v in objectives.items()})
+    row.update({f"reported.{k}": v for k, v in (reported or {}).items()})
+    return row
+
+
 def design_map_frame(store: Store, study_id: int):
-    """design_map as a DataFrame: task_id, feasible, dominated, failed_seeds, design.*, objective.*."""
+    """design_map as a DataFrame: task_id, code_version, feasible, dominated, failed_seeds, design.*, objective.*."""
     import pandas as pd
-    rows = []
-    for d in design_map(store, study_id)["designs"]:
-        row = {"task_id": d["task_id"], "code_version": d["code_version"], "feasible": d["feasible"],
-               "dominated": d["dominated"], "failed_seeds": d["failed_seeds"]}
-        row.update({f"design.{k}": v for k, v in d["design"].items()})
-        row.update({f"objective.{k}": v for k, v in d["objectives"].items()})
-        rows.append(row)
-    return pd.DataFrame(rows, columns=None if rows else ["task_id", "feasible", "dominated", "failed_seeds"])
+    head = ("task_id", "code_version", "feasible", "dominated", "failed_seeds")
+    rows = [_flat_row({k: d[k] for k in head}, d["design"], d["objectives"])
+            for d in design_map(store, study_id)["designs"]]
+    return pd.DataFrame(rows, columns=None if rows else list(head))
 
 
 def pareto_frame(store: Store, study_id: int, all_points: bool = False):
@@ -684,9 +689,6 @@ def pareto_frame(store: Store, study_id: int, all_points: bool = False):
     import pandas as pd
     rows = []
     for p in store.pareto_points(study_id, non_dominated_only=not all_points):
-        row = {"task_id": p["task_id"], "feasible": p["feasible"], "dominated": p["dominated"]}
-        row.update({f"design.{k}": v for k, v in p["design"].items()})
-        row.update({f"objective.{k}": v for k, v in p["objectives"].items()})
-        row.update({f"reported.{k}": v for k, v in p["reported"].items()})
-        rows.append(row)
+        rows.append(_flat_row({"task_id": p["task_id"], "feasible": p["feasible"], "dominated": p["dominated"]},
+                              p["design"], p["objectives"], p["reported"]))
     return pd.DataFrame(rows)
