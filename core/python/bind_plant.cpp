@@ -22,7 +22,8 @@ const char* kTruthColumns[] = {
     "pos_n_m", "pos_e_m", "pos_d_m", "vel_n_m_s", "vel_e_m_s", "vel_d_m_s", "gimbal_x_rad", "gimbal_y_rad",
     "gimbal_z_rad", "gimbal_rate_x_rad_s", "gimbal_rate_y_rad_s", "gimbal_rate_z_rad_s", "thrust_axis_x_rad",
     "thrust_axis_y_rad", "thrust_axis_z_rad", "throttle_state", "thrust_N", "fuel_kg", "wind_n_m_s", "wind_e_m_s",
-    "wind_d_m_s", "accel_x_m_s2", "accel_y_m_s2", "accel_z_m_s2", "height_m", "on_ground"};
+    "wind_d_m_s", "accel_x_m_s2", "accel_y_m_s2", "accel_z_m_s2", "height_m", "on_ground", "engine_on",
+    "foot_load_N"};
 constexpr int kTruthCols = sizeof(kTruthColumns) / sizeof(kTruthColumns[0]);
 
 void truth_row(const PlantTruth& t, double* r) {
@@ -39,6 +40,8 @@ void truth_row(const PlantTruth& t, double* r) {
   for (int i = 0; i < 3; ++i) r[k++] = t.specific_force_body_m_s2(i);
   r[k++] = t.height_m;
   r[k++] = t.on_ground ? 1.0 : 0.0;
+  r[k++] = t.engine_on ? 1.0 : 0.0;
+  r[k++] = t.foot_load_N;
 }
 
 PlantConfig config_from(const VehicleParams& v, const std::string& plant, const nb::dict& opt) {
@@ -53,6 +56,10 @@ PlantConfig config_from(const VehicleParams& v, const std::string& plant, const 
   get_bool("flat_earth", c.flat_earth);
   get_double("flat_earth_gravity_m_s2", c.flat_earth_gravity_m_s2);
   get_bool("ground", c.ground);
+  get_bool("gravity", c.gravity);
+  get_bool("servo_reaction_torque", c.servo_reaction_torque);
+  get_double("servo_reaction_inertia_scale", c.servo_reaction_inertia_scale);
+  get_double("landing_surface_height_m", c.landing_surface_height_m);
   get_double("rtol", c.rtol);
   get_double("atol", c.atol);
   if (opt.contains("cg_offset_m")) c.cg_offset_m += nb::cast<Vec3>(opt["cg_offset_m"]);
@@ -63,9 +70,10 @@ PlantConfig config_from(const VehicleParams& v, const std::string& plant, const 
 
 nb::dict sensors_to_dict(const std::vector<SensorSample>& samples) {
   nb::dict sensors;
-  const char* names[] = {"imu", "attitude", "position", "encoder", "load_cell"};
-  const int widths[] = {6, 4, 6, 3, 1};
-  for (int kind = 0; kind < 5; ++kind) {
+  const char* names[] = {"imu", "attitude", "position", "encoder", "load_cell", "altimeter", "leg_contact"};
+  const int widths[] = {6, 4, 6, 3, 1, 2, 2};
+  static_assert(sizeof(widths) / sizeof(widths[0]) == kSensorKinds);
+  for (int kind = 0; kind < kSensorKinds; ++kind) {
     long n = 0;
     for (const auto& smp : samples) n += static_cast<int>(smp.kind) == kind;
     RowMatX M(n, 1 + widths[kind]);
@@ -90,7 +98,7 @@ void bind_plant(nb::module_& m) {
       "run_plant",
       [](const std::string& vehicle_json, const std::string& scenario_json, const std::string& plant,
          std::uint64_t seed, const std::vector<double>& t_cmd, const RowMatX& u_cmd, double t_end, double truth_dt_s,
-         const nb::dict& options) {
+         const nb::dict& options, const std::vector<bool>& engine_on) {
         const VehicleParams v = parse_vehicle_json(vehicle_json, "<vehicle>");
         const ScenarioParams s = parse_scenario_json(scenario_json, "<scenario>");
         if (u_cmd.cols() != kNu || u_cmd.rows() != static_cast<long>(t_cmd.size()) || t_cmd.empty())
@@ -98,6 +106,8 @@ void bind_plant(nb::module_& m) {
         for (size_t k = 1; k < t_cmd.size(); ++k)
           if (!(t_cmd[k] > t_cmd[k - 1])) throw nb::value_error("command times must increase strictly");
         if (!(t_end > 0) || !(truth_dt_s > 0)) throw nb::value_error("t_end and truth_dt_s must be positive");
+        if (!engine_on.empty() && engine_on.size() != t_cmd.size())
+          throw nb::value_error("engine_on must be empty (engines on) or one flag per command");
         const PlantConfig cfg = config_from(v, plant, options);
         std::vector<SensorSample> samples;
         std::vector<double> truth;
@@ -114,8 +124,9 @@ void bind_plant(nb::module_& m) {
           long n_out = 1;
           while (p.time_s() < t_end - 1e-12) {
             while (k + 1 < t_cmd.size() && t_cmd[k + 1] <= p.time_s() + 1e-12) ++k;
-            const Input u = t_cmd[k] <= p.time_s() + 1e-12 ? Input(u_cmd.row(static_cast<long>(k)).transpose())
-                                                          : Input(u_cmd.row(0).transpose());
+            const size_t kk = t_cmd[k] <= p.time_s() + 1e-12 ? k : 0;
+            const PlantCommand u{Input(u_cmd.row(static_cast<long>(kk)).transpose()),
+                                 engine_on.empty() ? true : static_cast<bool>(engine_on[kk])};
             double t_next = std::min(t_end, static_cast<double>(n_out) * truth_dt_s);
             if (k + 1 < t_cmd.size()) t_next = std::min(t_next, t_cmd[k + 1]);
             const IntegratorStatus st = p.step(t_next, u, samples);
@@ -151,7 +162,7 @@ void bind_plant(nb::module_& m) {
         return d;
       },
       "vehicle_json"_a, "scenario_json"_a, "plant"_a, "seed"_a, "t_cmd"_a, "u_cmd"_a, "t_end"_a,
-      "truth_dt_s"_a = 0.01, "options"_a = nb::dict(),
+      "truth_dt_s"_a = 0.01, "options"_a = nb::dict(), "engine_on"_a = std::vector<bool>(),
       "Runs the high-fidelity plant open loop under zero-order-held commands");
 }
 

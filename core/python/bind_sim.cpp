@@ -45,6 +45,7 @@ nb::dict metrics_dict(const ClosedLoopMetrics& m) {
   d["cg_offset_x_m"] = m.cg_offset_m(0);
   d["cg_offset_y_m"] = m.cg_offset_m(1);
   d["cg_offset_z_m"] = m.cg_offset_m(2);
+  d["landing_pad_height_m"] = m.landing_pad_height_m;
   return d;
 }
 
@@ -72,6 +73,7 @@ void bind_sim(nb::module_& m) {
         cfg.draw_cg_offset = draw_cg_offset;
         read_option(plant_options, "disturbance_observer", cfg.disturbance_observer);
         read_option(plant_options, "keep_sensors", cfg.keep_sensors);
+        read_option(plant_options, "draw_landing_pad_height", cfg.draw_landing_pad_height);
         read_option(plant_options, "nmpc_prediction_backlash", cfg.nmpc_prediction_backlash);
         read_option(plant_options, "nmpc_prediction_backlash_smoothing", cfg.nmpc_prediction_backlash_smoothing);
         std::vector<ClosedLoopResult> runs;
@@ -99,6 +101,10 @@ void bind_sim(nb::module_& m) {
               for (int j = 0; j < 4; ++j) C(static_cast<long>(k), 1 + j) = runs[i].commands[k](j);
             }
             d["commands"] = C;
+            RowMatX U(static_cast<long>(runs[i].controller_commands.size()), 4);
+            for (size_t k = 0; k < runs[i].controller_commands.size(); ++k)
+              U.row(static_cast<long>(k)) = runs[i].controller_commands[k].transpose();
+            d["controller_commands"] = U;
           }
           out.append(d);
         }

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include "test_support.hpp"
+#include <functional>
 #include "vtvl/controller.hpp"
 #include "vtvl/pid_ff.hpp"
 #include "vtvl/errors.hpp"
@@ -121,5 +122,54 @@ TEST(Loaders, ControllerQpFormulationIsOptional) {
     FAIL() << "qp_formulation \"dense\" accepted";
   } catch (const InputError& e) {
     EXPECT_EQ(e.key_path(), "nmpc.solver.qp_formulation");
+  }
+}
+
+TEST(Loaders, LandingHardwareLoadsAndBadValuesNameTheKeyPath) {
+  const VehicleParams v = vtvl_test::paper_vehicle();
+  ASSERT_EQ(v.landing_gear.feet_body_m.size(), 4u);
+  EXPECT_NEAR(v.landing_gear.feet_body_m[0].tail<2>().norm(), 0.2, 1e-6);
+  EXPECT_GT(v.landing_gear.stiffness_N_m, 0);
+  EXPECT_NEAR(v.motor_travel_limits_rad(1), deg2rad(17), 1e-12);  // command limit + play (assumed)
+  EXPECT_GT(v.idle_throttle, 0);
+  EXPECT_GT(v.sensors.altimeter_range_max_m, v.sensors.altimeter_range_min_m);
+  struct Case {
+    std::function<void(nlohmann::json&)> edit;
+    const char* path;
+  };
+  const std::vector<Case> cases = {
+      {[](auto& j) { j["gimbal"]["motor"]["travel_limits_deg"] = {2.0, 17.0, 17.0}; }, "gimbal.motor.travel_limits_deg"},
+      {[](auto& j) { j["landing_gear"]["feet_body_m"] = {{0, 0.1, 0.1}, {0, -0.1, 0.1}}; }, "landing_gear.feet_body_m"},
+      {[](auto& j) { j["landing_gear"]["feet_body_m"][2] = {0, "x", 0.1}; }, "landing_gear.feet_body_m[2][1]"},
+      {[](auto& j) { j["landing_gear"]["stiffness_N_m_each"] = -5; }, "landing_gear.stiffness_N_m_each"},
+      {[](auto& j) { j["landing_gear"].erase("friction_coefficient"); }, "landing_gear.friction_coefficient"},
+      {[](auto& j) { j["sensors"]["altimeter"]["range_max_m"] = 0.01; }, "sensors.altimeter.range_max_m"},
+      {[](auto& j) { j["sensors"]["leg_switches"]["debounce_s"] = -0.1; }, "sensors.leg_switches.debounce_s"},
+      {[](auto& j) { j["sensors"]["leg_switches"]["colour"] = "red"; }, "sensors.leg_switches.colour"},
+      {[](auto& j) { j["engines"]["idle_throttle"] = 1.0; }, "engines.idle_throttle"},
+      {[](auto& j) { j["engines"]["spool_down_time_constant_s"] = 0; }, "engines.spool_down_time_constant_s"},
+      {[](auto& j) { j["effects"]["servo_reaction_torque"] = {{"scale", 1.0}}; }, "effects.servo_reaction_torque.inertia_scale"},
+  };
+  for (const Case& c : cases) {
+    try {
+      edited_vehicle(c.edit);
+      ADD_FAILURE() << c.path << ": accepted";
+    } catch (const InputError& e) {
+      EXPECT_EQ(e.key_path(), c.path) << e.what();
+    }
+  }
+}
+
+TEST(Loaders, ScenarioLandingPadHeightAndItsDispersion) {
+  const ScenarioParams s = load_scenario_file(paper_file("scenario.json"));
+  EXPECT_EQ(s.landing.pad_height_m, 0.0);
+  EXPECT_NEAR(s.disturbances.landing_pad_height_bound_m, 0.05, 1e-15);
+  nlohmann::json j = vtvl_test::read_json(paper_file("scenario.json"));
+  j["disturbances"]["landing_pad_height_bound_m"] = 2.0;
+  try {
+    parse_scenario_json(j.dump(), "s.json");
+    FAIL() << "accepted";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.key_path(), "disturbances.landing_pad_height_bound_m");
   }
 }

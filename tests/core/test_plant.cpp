@@ -46,7 +46,9 @@ TEST(Plant, DroppedMassLandsEastByTheCoriolisDeflection) {
   Plant p(v, s, c, 1);
   const double g = gravity_ecef(p.frame().origin_ecef_m).norm();
   const double t_fall = std::sqrt(2 * h / g);
-  run(p, t_fall, Input::Zero(), t_fall / 50);
+  std::vector<SensorSample> samples;
+  while (p.time_s() < t_fall - 1e-12)  // engines cut: no idle thrust
+    p.step(std::min(t_fall, p.time_s() + t_fall / 50), PlantCommand{Input::Zero(), false}, samples);
   const PlantTruth tr = p.truth();
   // Analytic (first order in Omega): east = (1/3) Omega g t^3 cos(latitude).
   const double east = wgs84::kEarthRate_rad_s * g * std::pow(t_fall, 3) * std::cos(v.site.latitude_rad) / 3.0;
@@ -56,7 +58,10 @@ TEST(Plant, DroppedMassLandsEastByTheCoriolisDeflection) {
 }
 
 TEST(Plant, EcefHoverAgreesWithFlatEarthWithinEarthRateBound) {
-  const VehicleParams v = paper_vehicle();
+  // Drag-free: with the quadratic law a lateral drift during the climb gives
+  // a drag moment about the CG (centre of pressure below it) that the bound
+  // below does not cover; the test is about the Earth-rate terms.
+  const VehicleParams v = edited_vehicle([](auto& j) { j["aero"]["cda_body_m2"] = {0.0, 0.0, 0.0}; });
   const ScenarioParams s = calm_scenario();
   PlantConfig ce = make_plant_config(v, "ideal");
   ce.sensor_noise = false;

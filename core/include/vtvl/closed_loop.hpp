@@ -47,6 +47,7 @@ struct ClosedLoopConfig {
   std::string nmpc_method = "";     // "" = the controller file's; "sqp" | "rti"
   PlantConfig plant;                // the plant in force (make_plant_config + Monte Carlo draws)
   bool draw_cg_offset = true;       // draw a CG offset within the scenario's bounds from the seed
+  bool draw_landing_pad_height = true;  // draw the landing surface height within the scenario's bound
   double compute_delay_s = 0.01;    // fixed delay from a controller instant to its command [s]
   bool measured_delay = false;      // apply the measured solve time instead (non-deterministic)
   double record_dt_s = 0.01;        // trajectory sample interval [s]
@@ -83,6 +84,7 @@ struct ClosedLoopMetrics {
   std::string reason;                  // why not, when not
   double t_end_s = 0;                  // where the run ended [s]
   Vec3 cg_offset_m = Vec3::Zero();     // the plant's CG offset in this run [m]
+  double landing_pad_height_m = 0;     // the landing surface above the take-off pad in this run [m]
 };
 
 struct ClosedLoopResult {
@@ -95,6 +97,7 @@ struct ClosedLoopResult {
   std::vector<SensorSample> sensors; // all sensor samples (keep_sensors)
   std::vector<double> command_times_s;  // instants the applied command changed [s] (keep_sensors)
   std::vector<Input> commands;          // the command applied from each of those instants (keep_sensors)
+  std::vector<Input> controller_commands;  // the controller's own command at each step, before the backlash inverse (keep_sensors)
 };
 
 // Runs one flight of the scenario with this seed (noise, turbulence, CG draw).
@@ -103,6 +106,8 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
 
 // The CG offset drawn for a seed: uniform within +-bounds per axis.
 Vec3 draw_cg_offset(const Vec3& bounds_m, std::uint64_t seed);
+// The landing surface height's dispersion drawn for a seed: uniform within +-bound.
+double draw_landing_pad_height(double bound_m, std::uint64_t seed);
 
 // Many flights on `threads` C++ threads (0 = all cores); results in seed order,
 // identical for any thread count.

@@ -11,11 +11,32 @@
 // Actuators: every command passes a first-order filter (command_filter);
 // per gimbal axis a servo motor (first order, rate limit), a backlash (play)
 // operator, the spring-damper of eq. 10 driving the gimbal inertia (its
-// reaction torque acts on the body), and the mount compliance through which
-// the thrust axis follows the gimbal. Throttle: optional transport delay,
-// eqs. 4-5, thrust scale and ground effect. Ground contact by four feet.
-// Sensors (IMU, attitude, position/velocity, gimbal encoders, load cell)
-// sampled at their own rates with seeded noise.
+// reaction torque acts on the body when servo_reaction_torque is on), and
+// the mount compliance through which the thrust axis follows the gimbal. The
+// plant's gimbal input is the servo motor command, clamped at the motor's
+// travel (vehicle file gimbal.motor.travel_limits_deg).
+// Throttle: engine on/off, optional transport delay, eqs. 4-5 above the idle
+// throttle, thrust scale and ground effect; a cut engine burns no fuel and its
+// thrust spools down (first order). Drag F_i = -1/2 rho CdA_i |v_a| v_a,i at
+// the centre of pressure. Ground contact by the landing gear's feet
+// (spring-damper, regularised Coulomb friction); after lift-off the ground is
+// the landing surface, whose height relative to the take-off pad is a
+// configuration value (dispersed per seed by the closed loop). Sensors (IMU,
+// attitude, position/velocity, gimbal encoders, load cell, laser altimeter,
+// leg contact switches) sampled at their own rates with seeded noise.
+//
+// Servo reaction torque (../shared/docs/measured-data.md,
+// servo_reaction_torque): the gimbal assembly's angular momentum relative to
+// the body, h_g = s (J_e dx' sum_k a_x,k + J_f dy' a_y + J_f dz' a_z) with
+// a_z = e_z, a_y = R_z(dz) e_y, a_x,k = R_z(dz) R_y(dy) R_inst,k e_y, acts on
+// the body as -(dh_g/dt)_body - w x h_g (w the inertial body rate; the
+// body-axes derivative has the products of gimbal rates of the turning axes:
+// da_y/dt = dz' e_z x a_y, da_x,k/dt = (dz' e_z + dy' a_y) x a_x,k), with the
+// servo's actual accelerations. J w + h_g is then conserved in inertial axes
+// without external torque. Every engine trims by the same dx about its own
+// installed y axis, so the trim term carries sum_k R_inst,k e_y: on the
+// paper's two-engine ring (radial y axes at 45 and 225 deg) it is zero and the
+// trim reaction cancels; on rings of three or more it cancels as well.
 #pragma once
 #include <cstdint>
 #include <deque>
@@ -40,6 +61,8 @@ struct PlantConfig {
   double motor_time_constant_s = 0.02;   // [s]
   bool motor_rate_limit = false;         // servo motor rate limit on
   double motor_rate_limit_rad_s = 3.49;  // [rad/s]
+  bool servo_reaction_torque = false;    // reaction of the gimbal assembly's momentum on the body
+  double servo_reaction_inertia_scale = 1;  // scale of h_g (the effect's inertia_scale) [-]
   bool backlash = false;                 // play operator on
   Vec3 backlash_half_width_rad = Vec3::Zero();  // per axis [rad]
   bool compliance = false;               // mount compliance on
@@ -64,6 +87,8 @@ struct PlantConfig {
   bool flat_earth = false;               // constant gravity along site down (tests)
   double flat_earth_gravity_m_s2 = 0;    // its magnitude; 0 = |gravity_ecef| at the site
   bool ground = true;                    // ground contact on
+  bool gravity = true;                   // gravitation on (false: free floating, for tests)
+  double landing_surface_height_m = 0;   // landing surface above the take-off pad, in force after lift-off [m]
   double rtol = 1e-4;                    // DP54 relative tolerance
   double atol = 1e-7;                    // DP54 absolute tolerance
 };
@@ -91,15 +116,26 @@ constexpr int fuel = 37;        // fuel mass [kg]
 constexpr int n = 38;
 }  // namespace px
 
-enum class SensorKind : int { imu = 0, attitude = 1, position = 2, encoder = 3, load_cell = 4 };
+// What the plant takes: the servo motor commands, the throttle ratio and the
+// engine switch.
+struct PlantCommand {
+  Input u = Input::Zero();  // motor commands gimbal x, y, z [rad], throttle ratio [-]
+  bool engine_on = true;    // false: engines cut (no fuel flow, thrust spools down)
+};
 
-// One sensor sample: time and up to four values.
+enum class SensorKind : int { imu = 0, attitude = 1, position = 2, encoder = 3, load_cell = 4, altimeter = 5,
+                              leg_contact = 6 };
+constexpr int kSensorKinds = 7;
+
+// One sensor sample: time and up to seven values.
 struct SensorSample {
   double t_s = 0;                 // sample instant [s]
   SensorKind kind = SensorKind::imu;
   double v[7] = {0, 0, 0, 0, 0, 0, 0};  // imu: gyro xyz [rad/s], accel xyz [m/s^2]; attitude: qw..qz;
                                         // position: pos ned [m], vel ned [m/s]; encoder: gimbal xyz [rad];
-                                        // load_cell: thrust of engine 0 [N]
+                                        // load_cell: thrust of engine 0 [N];
+                                        // altimeter: height above ground [m], valid (1) or out of range (0);
+                                        // leg_contact: any switch closed (0/1), bit mask of closed switches
 };
 
 // The true state in the controller's terms (local NED, rates relative to NED).
@@ -118,8 +154,11 @@ struct PlantTruth {
   double fuel_kg = 0;               // [kg]
   Vec3 wind_ned_m_s;                // wind at the vehicle [m/s]
   Vec3 specific_force_body_m_s2;    // non-gravitational acceleration, body [m/s^2]
-  double height_m = 0;              // of the feet above ground [m]
+  double height_m = 0;              // of the lowest foot above ground [m]
   bool on_ground = false;           // any foot in contact
+  bool engine_on = true;            // the engine switch in force
+  double foot_load_N = 0;           // sum of the feet's normal forces [N]
+  std::array<double, kMaxFeet> foot_normal_N{};  // normal force per foot [N]
 };
 
 // Landing record kept by the plant.
@@ -143,8 +182,10 @@ class Plant {
   // Starts at rest on the ground at the scenario's initial state (and the
   // initial fuel); the throttle at hover trim when the scenario says so.
   void reset(std::uint64_t seed);
-  // Advances to t_end under the command u (held: zero-order hold), appending
+  // Advances to t_end under the command (held: zero-order hold), appending
   // sensor samples due in (t, t_end] to `out` (not cleared).
+  IntegratorStatus step(double t_end, const PlantCommand& c, std::vector<SensorSample>& out);
+  // The same with the engine switch left as it is.
   IntegratorStatus step(double t_end, const Input& u, std::vector<SensorSample>& out);
 
   double time_s() const { return t_; }
@@ -153,7 +194,10 @@ class Plant {
   const ContactRecord& contact() const { return contact_; }
   const PlantConfig& config() const { return cfg_; }
   const LocalFrame& frame() const { return frame_; }
-  double ground_down_m() const { return ground_down_m_; }
+  double ground_down_m() const { return ground_down_m_; }  // ground in force, NED down of the site [m]
+  bool landing_surface_active() const { return landing_surface_active_; }
+  // Tilt at which the CG passes over the nearest edge of the feet's polygon [rad].
+  double tip_angle_rad() const;
   const IntegratorStats& integrator_stats() const;
   // Mass properties of the real vehicle now (CG offset included).
   MassProperties mass_properties() const;
@@ -167,6 +211,8 @@ class Plant {
   PlantConfig cfg_;
   LocalFrame frame_;
   double ground_down_m_ = 0;
+  double takeoff_ground_down_m_ = 0;
+  bool landing_surface_active_ = false;
   ContactRecord contact_;
 };
 

@@ -76,6 +76,12 @@ struct WindParams {
 struct Disturbances {
   Vec3 gimbal_backlash_half_width_rad{deg2rad(1), deg2rad(2), deg2rad(2)};  // [rad]
   Vec3 cg_offset_bounds_m{0.1, 0.02, 0.02};  // Monte Carlo CG offset bounds [m]
+  double landing_pad_height_bound_m = 0.05;  // landing surface height drawn within +-this of nominal [m]
+};
+
+// The test flight's landing site.
+struct LandingParams {
+  double pad_height_m = 0;  // nominal landing surface height above the take-off pad [m]
 };
 
 struct StabilityThresholds {
@@ -106,6 +112,7 @@ struct ScenarioParams {
   SimulationSettings simulation;
   WindParams wind;
   Disturbances disturbances;
+  LandingParams landing;
   StabilityThresholds stability;
   std::map<std::string, ScenarioCase> cases;  // "I", "II", ...
 };

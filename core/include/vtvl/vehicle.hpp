@@ -45,6 +45,17 @@ struct DryTotals {
   Vec3 inertia_diag_kgm2;    // dry inertia about the dry CG, diagonal [kg m^2]
 };
 
+// The landing gear: feet as spring-damper contacts with regularised Coulomb
+// friction (vehicle file `landing_gear`, assumed values).
+struct LandingGear {
+  std::vector<Vec3> feet_body_m;        // foot contact points in body axes [m] (3..8)
+  double stiffness_N_m = 5680;          // normal stiffness per foot [N/m]
+  double damping_N_s_m = 97;            // normal damping per foot [N s/m]
+  double friction_coefficient = 0.6;    // Coulomb friction coefficient [-]
+  double friction_slip_speed_m_s = 0.01;  // regularisation speed of the friction [m/s]
+};
+constexpr int kMaxFeet = 8;
+
 struct GroundEffectParams {
   double gain = 0;            // thrust gain at zero height [-]
   double height_scale_m = 1;  // e-folding height [m]
@@ -65,6 +76,7 @@ struct Effects {
   std::optional<Vec3> gyro_bias_rad_s;                  // constant gyro bias [rad/s]
   std::optional<GroundEffectParams> ground_effect;      // T (1 + gain exp(-h/scale))
   std::optional<Vec2> thrust_misalignment_rad;          // tilt about body y, z [rad]
+  std::optional<double> servo_reaction_inertia_scale;   // servo_reaction_torque: h_g scale [-]
   bool any() const;
 };
 
@@ -80,6 +92,19 @@ struct SensorParams {
   double velocity_noise_m_s = 0.05;                  // velocity noise [m/s]
   double gimbal_encoder_noise_rad = deg2rad(0.05);   // encoder noise [rad]
   double load_cell_noise_N = 0.2;                    // load cell noise [N]
+  // Laser altimeter: slant range along its boresight (body -x) from its
+  // mounting point, less the mount's height above the feet's plane, so it
+  // reads 0 standing level on flat ground; out of range -> no valid sample.
+  double altimeter_rate_hz = 50;                     // [Hz]
+  double altimeter_noise_m = 0.02;                   // 1 sigma [m]
+  double altimeter_range_min_m = 0.05;               // shortest range it measures [m]
+  double altimeter_range_max_m = 40;                 // longest range [m]
+  Vec3 altimeter_position_body_m{0.15, 0, 0};        // mounting point [m]
+  // Leg contact switches, one per foot: closed while the foot's normal force
+  // exceeds the threshold; a change is reported once it has held debounce_s.
+  double leg_switch_rate_hz = 200;                   // sample rate [Hz]
+  double leg_switch_force_threshold_N = 2.0;         // [N]
+  double leg_switch_debounce_s = 0.02;               // [s]
 };
 
 struct Site {
@@ -109,6 +134,8 @@ struct VehicleParams {
   double throttle_ke = 5;                 // eq. 5 [-]
   double fuel_idle_kg_s = 0;              // per-engine idle flow [kg/s]
   double fuel_per_thrust_kg_per_N_s = 0;  // per-engine flow per newton [kg/(N s)]
+  double idle_throttle = 0.05;            // lowest throttle ratio of a running engine [-]
+  double spool_down_time_constant_s = 0.5;  // thrust decay after the engine is cut [s]
   RingLayout layout;                      // rule for counts other than the listed mounts
   std::vector<EngineMount> mounts;        // listed mounts (may be empty)
 
@@ -117,6 +144,7 @@ struct VehicleParams {
   Vec3 command_limits_rad;                   // gimbal command limits [rad]
   double motor_time_constant_s = 0.02;       // servo motor lag [s]
   double motor_rate_limit_rad_s = deg2rad(200);  // servo motor rate limit [rad/s]
+  Vec3 motor_travel_limits_rad;              // motor travel per axis (>= command limits) [rad]
   Vec3 backlash_half_width_rad;              // play per axis [rad]
   ServoParams mount_compliance;              // thrust-axis flex
 
@@ -125,6 +153,7 @@ struct VehicleParams {
   bool air_density_isa = true;               // "isa" (only model)
 
   double command_filter_cutoff_hz = 100;     // first-order command filter [Hz]
+  LandingGear landing_gear;
   SensorParams sensors;
   Site site;
   Effects effects;

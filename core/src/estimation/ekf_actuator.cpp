@@ -52,7 +52,7 @@ void ActuatorModel::propagate(ActuatorState& s, double dt, const Input& u_raw) c
   if (!(dt > 0)) return;
   // The plant clamps the commands before its filter.
   Input u;
-  for (int i = 0; i < 3; ++i) u(i) = std::clamp(u_raw(i), -p_.command_limits_rad(i), p_.command_limits_rad(i));
+  for (int i = 0; i < 3; ++i) u(i) = std::clamp(u_raw(i), -p_.motor_travel_limits_rad(i), p_.motor_travel_limits_rad(i));
   u(3) = std::clamp(u_raw(3), 0.0, 1.0);
 
   const int n = std::max(1, static_cast<int>(std::ceil(dt / p_.h_nominal_s - 1e-6)));

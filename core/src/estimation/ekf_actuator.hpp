@@ -23,7 +23,7 @@ struct ActuatorParams {
   Vec3 servo_zeta = Vec3::Constant(0.7);        // eq. 10 damping per axis [-]
   double flex_wn_rad_s = 2 * kPi * 12;          // flex natural frequency [rad/s]
   double flex_zeta = 0.15;                      // flex damping [-]
-  Vec3 command_limits_rad = Vec3::Constant(1);  // gimbal command clamp [rad]
+  Vec3 motor_travel_limits_rad = Vec3::Constant(1);  // the plant's clamp on the motor commands [rad]
   double kc = 20, ke = 5;                       // eqs. 4-5 [-]
   double thrust_max_each_N = 26;                // T_max per engine [N]
   double h_nominal_s = 0.001;                   // nominal substep [s]

@@ -102,7 +102,7 @@ void Ekf::setup(const VehicleParams& v, const EkfSettings& settings) {
   }
   ap.flex_wn_rad_s = 2 * kPi * hw.compliance_params.natural_freq_hz;
   ap.flex_zeta = hw.compliance_params.damping_ratio;
-  ap.command_limits_rad = v.command_limits_rad;
+  ap.motor_travel_limits_rad = v.motor_travel_limits_rad;
   ap.kc = hw.throttle_kc;
   ap.ke = hw.throttle_ke;
   ap.thrust_max_each_N = v.thrust_max_each_N;
@@ -397,6 +397,9 @@ EkfStatus Ekf::Impl::run(double t_end_s, const std::vector<SensorSample>& sample
       case SensorKind::position: position_update(s); break;
       case SensorKind::encoder: encoder_update(s); break;
       case SensorKind::load_cell: load_cell_update(s); break;
+      case SensorKind::altimeter:    // height and contact: the flight software's
+      case SensorKind::leg_contact:  // mission logic reads them, not the EKF
+        break;
     }
   }
   advance(t_end_s, nullptr, cmds, u);

@@ -206,6 +206,27 @@ Mat3 JsonReader::mat3(const std::string& key) {
   return m;
 }
 
+std::vector<Vec3> JsonReader::vec3_list(const std::string& key, size_t min_size, size_t max_size) {
+  const json& v = at(key);
+  if (!v.is_array() || v.size() < min_size || v.size() > max_size)
+    fail(key, "must be a list of " + std::to_string(min_size) + " to " + std::to_string(max_size) +
+                  " vectors [x, y, z]");
+  std::vector<Vec3> out;
+  for (size_t i = 0; i < v.size(); ++i) {
+    const std::string p = key_path(key) + "[" + std::to_string(i) + "]";
+    if (!v[i].is_array() || v[i].size() != 3) throw InputError(file_, p, "must be an array of 3 numbers");
+    Vec3 x;
+    for (int k = 0; k < 3; ++k) {
+      double d = 0;
+      if (!json_number(v[i][k], d) || !std::isfinite(d))
+        throw InputError(file_, p + "[" + std::to_string(k) + "]", "must be a finite number");
+      x(k) = d;
+    }
+    out.push_back(x);
+  }
+  return out;
+}
+
 namespace {
 // Free-text annotations allowed in every object (the schemas' pattern
 // "^(notes?|.+_note|rule|.+_rule)$"): accepted and ignored.

@@ -62,6 +62,8 @@ class JsonReader {
   Vec3 vec3(const std::string& key, Range r = Range::any());
   Vec2 vec2(const std::string& key, Range r = Range::any());
   Mat3 mat3(const std::string& key);
+  // A list of [x, y, z] vectors, min_size..max_size of them.
+  std::vector<Vec3> vec3_list(const std::string& key, size_t min_size, size_t max_size);
 
   // Refuses every key not read or ignored.
   void finish() const;

@@ -136,6 +136,7 @@ ScenarioParams parse_scenario_json(const std::string& json_text, const std::stri
     r.ignore("sensor_noise");
     s.disturbances.gimbal_backlash_half_width_rad = r.vec3("gimbal_backlash_half_width_deg", Range::closed(0, 45)) * (kPi / 180);
     s.disturbances.cg_offset_bounds_m = r.vec3("cg_offset_bounds_m", Range::non_negative());
+    s.disturbances.landing_pad_height_bound_m = r.number("landing_pad_height_bound_m", Range::closed(0, 1));
     r.ignore("seeds");
     r.finish();
   }
@@ -188,6 +189,7 @@ ScenarioParams parse_scenario_json(const std::string& json_text, const std::stri
   {
     JsonReader r = root.object("landing");
     r.ignore("engine_cutoff");
+    s.landing.pad_height_m = r.number("pad_height_m", Range::closed(-10, 10));
     s.stability.touchdown_max_vertical_speed_m_s = r.number("touchdown_max_vertical_speed_m_s", Range::positive());
     r.finish();
   }

@@ -53,6 +53,7 @@ Effects read_effects(JsonReader r) {
     e.ground_effect = g;
   });
   take("thrust_misalignment", [&](JsonReader& o) { e.thrust_misalignment_rad = o.vec2("angle_rad", Range::closed(-0.5, 0.5)); });
+  take("servo_reaction_torque", [&](JsonReader& o) { e.servo_reaction_inertia_scale = o.number("inertia_scale", Range::closed(0, 100)); });
   r.finish();
   return e;
 }
@@ -62,7 +63,7 @@ Effects read_effects(JsonReader r) {
 bool Effects::any() const {
   return gimbal_backlash_half_width_rad || mount_compliance || gimbal_rate_limit_rad_s || servo_dynamics ||
          throttle_delay_s || throttle_dynamics || thrust_scale || aero_drag_cda_body_m2 || cg_offset_m ||
-         gyro_bias_rad_s || ground_effect || thrust_misalignment_rad;
+         gyro_bias_rad_s || ground_effect || thrust_misalignment_rad || servo_reaction_inertia_scale;
 }
 
 VehicleParams parse_vehicle_json(const std::string& json_text, const std::string& file_label) {
@@ -143,6 +144,8 @@ VehicleParams parse_vehicle_json(const std::string& json_text, const std::string
       v.fuel_per_thrust_kg_per_N_s = ff.number("per_thrust_kg_per_N_s", Range::non_negative());
       ff.finish();
     }
+    v.idle_throttle = e.number("idle_throttle", Range{0, 1, false, true});
+    v.spool_down_time_constant_s = e.number("spool_down_time_constant_s", Range::positive());
     {
       JsonReader l = e.object("layout");
       l.one_of("kind", {"ring"});
@@ -176,6 +179,11 @@ VehicleParams parse_vehicle_json(const std::string& json_text, const std::string
     JsonReader mo = g.object("motor");
     v.motor_time_constant_s = mo.number("time_constant_s", Range::non_negative());
     v.motor_rate_limit_rad_s = deg2rad(mo.number("rate_limit_deg_s", Range::positive()));
+    v.motor_travel_limits_rad = mo.vec3("travel_limits_deg", Range{0, 90, true, false}) * (kPi / 180);
+    for (int i = 0; i < 3; ++i)
+      if (v.motor_travel_limits_rad(i) < v.command_limits_rad(i) * (1 - 1e-12))
+        mo.fail("travel_limits_deg", "must be at least command_limits_deg on every axis (the motor must reach "
+                                     "what the controller may command)");
     mo.finish();
     v.backlash_half_width_rad = g.vec3("backlash_half_width_deg", Range::closed(0, 45)) * (kPi / 180);
     v.mount_compliance = read_servo(g.object("mount_compliance"));
@@ -212,7 +220,35 @@ VehicleParams parse_vehicle_json(const std::string& json_text, const std::string
     p.velocity_noise_m_s = s.number("velocity_noise_m_s", Range::non_negative());
     p.gimbal_encoder_noise_rad = deg2rad(s.number("gimbal_encoder_noise_deg", Range::non_negative()));
     p.load_cell_noise_N = s.number("load_cell_noise_N", Range::non_negative());
+    {
+      JsonReader a = s.object("altimeter");
+      p.altimeter_rate_hz = a.number("rate_hz", Range::positive());
+      p.altimeter_noise_m = a.number("noise_m", Range::non_negative());
+      p.altimeter_range_min_m = a.number("range_min_m", Range::non_negative());
+      p.altimeter_range_max_m = a.number("range_max_m", Range::positive());
+      if (p.altimeter_range_max_m <= p.altimeter_range_min_m) a.fail("range_max_m", "must exceed range_min_m");
+      p.altimeter_position_body_m = a.vec3("position_body_m");
+      a.finish();
+    }
+    {
+      JsonReader l = s.object("leg_switches");
+      p.leg_switch_rate_hz = l.number("rate_hz", Range::positive());
+      p.leg_switch_force_threshold_N = l.number("force_threshold_N", Range::positive());
+      p.leg_switch_debounce_s = l.number("debounce_s", Range::non_negative());
+      l.finish();
+    }
     s.finish();
+  }
+
+  {  // landing gear
+    JsonReader g = root.object("landing_gear");
+    LandingGear& lg = v.landing_gear;
+    lg.feet_body_m = g.vec3_list("feet_body_m", 3, kMaxFeet);
+    lg.stiffness_N_m = g.number("stiffness_N_m_each", Range::positive());
+    lg.damping_N_s_m = g.number("damping_N_s_m_each", Range::non_negative());
+    lg.friction_coefficient = g.number("friction_coefficient", Range::closed(0, 5));
+    lg.friction_slip_speed_m_s = g.number("friction_slip_speed_m_s", Range::positive());
+    g.finish();
   }
 
   {

@@ -63,12 +63,14 @@ void wrench(const ModelConstants& c, const MassProperties& mp, const StateT<S>& 
   }
   if (c.drag) {
     // Body drag per axis from the air-relative velocity, acting at the
-    // centre of pressure: F_i = -1/2 rho CdA_i v_i |v_i|.
+    // centre of pressure: F_i = -1/2 rho CdA_i |v_a| v_a,i (|v_a| the norm;
+    // 1e-9 m/s under the root keeps derivatives finite at rest).
     const V3<S> v_air_ned = x.template segment<3>(ix::vel) - env.wind_ned_m_s.template cast<S>();
     const V3<S> v_air_body = R.transpose() * v_air_ned;
+    using std::sqrt;
+    const S speed = sqrt(v_air_body.squaredNorm() + S(1e-18));
     V3<S> fd;
-    for (int i = 0; i < 3; ++i)
-      fd(i) = S(-0.5 * env.air_density_kg_m3 * c.cda_body_m2(i)) * v_air_body(i) * abs(v_air_body(i));
+    for (int i = 0; i < 3; ++i) fd(i) = S(-0.5 * env.air_density_kg_m3 * c.cda_body_m2(i)) * speed * v_air_body(i);
     const V3<S> rcp = (c.center_of_pressure_body_m - mp.cg_body_m).template cast<S>();
     F += fd;
     M += rcp.cross(fd);

@@ -15,13 +15,8 @@ namespace vtvl {
 namespace {
 
 constexpr double kBiasCorrelationTime_s = 100.0;  // Gauss-Markov bias wander (assumed)
-constexpr double kFootRadius_m = 0.20;            // landing feet radius about body x (assumed)
-constexpr double kFootStation_m = 0.0;            // body-x station of the feet (assumed)
-constexpr double kGroundFriction = 0.6;           // Coulomb friction coefficient (assumed)
-constexpr double kFrictionSlip_m_s = 0.01;        // regularisation speed of friction [m/s]
-constexpr double kGroundDeflection_m = 0.002;     // static deflection under the full weight [m]
-constexpr double kGroundDamping = 0.6;            // damping ratio of the contact [-]
 constexpr double kFastMotorTau_s = 1e-3;          // motor time constant when only its rate limit is on
+constexpr double kLiftoffClearance_m = 0.02;      // feet clear of both surfaces: airborne [m]
 
 }  // namespace
 
@@ -35,8 +30,13 @@ struct Plant::Impl {
   Vec3 site_ecef;
   Vec3 earth_rate_ned;
   Vec3 earth_rate_ecef;
-  std::array<Vec3, 4> feet_body;
-  double k_foot = 0, c_foot = 0;
+  std::vector<Vec3> feet_body;       // landing gear feet (vehicle file)
+  double k_foot = 0, c_foot = 0;     // per foot [N/m], [N s/m]
+  double mu = 0.6, slip = 0.01;      // friction coefficient, regularisation speed [m/s]
+  double feet_station_m = 0;         // mean body-x station of the feet [m]
+  double tip_edge_m = 0;             // distance from the CG line to the nearest polygon edge [m]
+  bool engine_on = true;             // engine switch held over the step
+  Vec3 trim_axis_sum = Vec3::Zero(); // sum_k R_inst,k e_y (zero on a symmetric ring)
   double air_density = 1.225;
   double flat_g = 9.8;
   Vec3 initial_position_ned = Vec3::Zero();
@@ -61,10 +61,14 @@ struct Plant::Impl {
     mp_tick.cg_body_m += cg_offset;
     J_inv_tick = mp_tick.inertia_kgm2.inverse();
   }
-  double next_imu = 0, next_att = 0, next_pos = 0;  // next sample instants [s]
-  long n_imu = 0, n_att = 0, n_pos = 0;             // samples taken (instants are counts x periods)
+  double next_imu = 0, next_att = 0, next_pos = 0, next_alt = 0, next_leg = 0;  // next sample instants [s]
+  long n_imu = 0, n_att = 0, n_pos = 0, n_alt = 0, n_leg = 0;  // samples taken (instants are counts x periods)
   bool was_on_ground = true;
-  double dt_imu = 0.005, dt_att = 0.02, dt_pos = 0.1;
+  double dt_imu = 0.005, dt_att = 0.02, dt_pos = 0.1, dt_alt = 0.02, dt_leg = 0.005;
+  NormalSource rng_alt;
+  double altimeter_zero_m = 0;                // the altimeter mount's height above the feet's plane [m]
+  std::array<bool, kMaxFeet> leg_switch{};    // debounced switch states
+  std::array<double, kMaxFeet> leg_pending{}; // since when the raw state differs (-1: it does not) [s]
 
   Impl(const VehicleParams& v, const ScenarioParams& s)
       : vehicle(v), scenario(s), model(v), wind(s.wind, 0, 0) {}
@@ -84,6 +88,7 @@ struct Plant::Impl {
 namespace {
 
 struct Forces {
+  std::array<double, kMaxFeet> foot_normal_N{};  // normal force per foot [N]
   Vec3 force_body = Vec3::Zero();       // thrust + drag, body [N]
   Vec3 moment_body = Vec3::Zero();      // about the true CG, body [N m]
   Vec3 contact_ned = Vec3::Zero();      // ground reaction, NED [N]
@@ -95,6 +100,25 @@ struct Forces {
 };
 
 }  // namespace
+
+// The servo reaction torque of plant.hpp: -(dh_g/dt)_body - w x h_g from the
+// gimbal angles, rates and the servo's accelerations `acc` (eq. 10).
+static Vec3 servo_reaction_torque(const Plant::Impl& m, const PlantConfig& cfg, const VecX& x, const Vec3& acc,
+                                  const Vec3& w_i) {
+  const double s = cfg.servo_reaction_inertia_scale;
+  const double Jf = m.gimbal_frame_inertia, Je = m.vehicle.engine_inertia_own_yy_kgm2;
+  const double dz = x(px::gimbal + 2), dy = x(px::gimbal + 1);
+  const Vec3 rate = x.segment<3>(px::gimbal_rate);
+  const Mat3 Rz = rot_z(dz);
+  const Vec3 a_z = Vec3::UnitZ();
+  const Vec3 a_y = Rz * Vec3::UnitY();
+  const Vec3 a_x = Rz * (rot_y(dy) * m.trim_axis_sum);  // sum over the engines of a_x,k
+  const Vec3 w_frame = rate(2) * a_z + rate(1) * a_y;     // the frame's rate relative to the body
+  const Vec3 h = s * (Je * rate(0) * a_x + Jf * rate(1) * a_y + Jf * rate(2) * a_z);
+  const Vec3 h_dot = s * (Je * (acc(0) * a_x + rate(0) * w_frame.cross(a_x)) +
+                          Jf * (acc(1) * a_y + rate(1) * rate(2) * a_z.cross(a_y)) + Jf * acc(2) * a_z);
+  return -h_dot - w_i.cross(h);
+}
 
 // The right-hand side. `u` is the held command; `turb_ned` the held turbulence.
 static void plant_rhs(const Plant::Impl& m, const PlantConfig& cfg, double ground_down, double t, const VecX& x,
@@ -117,11 +141,11 @@ static void plant_rhs(const Plant::Impl& m, const PlantConfig& cfg, double groun
   const double tau_f = 1.0 / (2 * kPi * cfg.command_filter_cutoff_hz);
   Input u_in;
   for (int i = 0; i < 3; ++i)
-    u_in(i) = std::clamp(m.u_held(i), -veh.command_limits_rad(i), veh.command_limits_rad(i));
-  u_in(3) = std::clamp(m.delayed_throttle(t, cfg.throttle_delay_s), 0.0, 1.0);
+    u_in(i) = std::clamp(m.u_held(i), -veh.motor_travel_limits_rad(i), veh.motor_travel_limits_rad(i));
+  // A running engine does not go below idle; a cut one takes no throttle.
+  u_in(3) = m.engine_on ? std::clamp(m.delayed_throttle(t, cfg.throttle_delay_s), veh.idle_throttle, 1.0) : 0.0;
   for (int i = 0; i < 4; ++i) dx(px::cmd + i) = (u_in(i) - x(px::cmd + i)) / tau_f;
 
-  Vec3 reaction = Vec3::Zero();  // servo reaction torques on the body
   Vec3 gimbal_acc;
   for (int i = 0; i < 3; ++i) {
     // Servo motor: first-order lag and/or rate limit; without either it is the command.
@@ -166,8 +190,14 @@ static void plant_rhs(const Plant::Impl& m, const PlantConfig& cfg, double groun
   const double ke = cfg.throttle_ke, kc = cfg.throttle_kc;
   const double xi = x(px::throttle);
   const double sigma = std::max(0.0, (std::exp(ke * xi) - 1.0) / (std::exp(ke) - 1.0));
-  dx(px::throttle) = x(px::throttle_rate);
-  dx(px::throttle_rate) = kc * (x(px::cmd + 3) - sigma) - kc * x(px::throttle_rate);
+  if (m.engine_on) {
+    dx(px::throttle) = x(px::throttle_rate);
+    dx(px::throttle_rate) = kc * (x(px::cmd + 3) - sigma) - kc * x(px::throttle_rate);
+  } else {  // spool-down after the cut: first order to zero
+    const double tau = veh.spool_down_time_constant_s;
+    dx(px::throttle) = -xi / tau;
+    dx(px::throttle_rate) = -x(px::throttle_rate) / tau;
+  }
 
   // Feet and height above ground.
   double height = 1e9;
@@ -183,8 +213,6 @@ static void plant_rhs(const Plant::Impl& m, const PlantConfig& cfg, double groun
   fr.thrust_each = thrust;
   fr.height = height;
   const Mat3 R_gimbal = m.R_misalignment * rot_z(axis_angle(2)) * rot_y(axis_angle(1));
-  const Mat3 R_gimbal_servo = cfg.compliance ? Mat3(rot_z(x(px::gimbal + 2)) * rot_y(x(px::gimbal + 1))) : R_gimbal;
-  const double Jg = m.gimbal_frame_inertia, Je = veh.engine_inertia_own_yy_kgm2;
   const Vec3 local(std::cos(axis_angle(0)), 0, -std::sin(axis_angle(0)));  // R_y(dx) e_x
   for (size_t k = 0; k < m.engines.size(); ++k) {
     const EngineGeometry& e = m.engines[k];
@@ -192,14 +220,11 @@ static void plant_rhs(const Plant::Impl& m, const PlantConfig& cfg, double groun
     const Vec3 f = thrust * dir;
     fr.force_body += f;
     fr.moment_body += (e.position_body_m - mp.cg_body_m).cross(f);
-    // Trim servo reaction about the engine's own (radial) y axis.
-    reaction -= (Je * gimbal_acc(0)) * (R_gimbal_servo * m.engine_y_axes[k]);
   }
-  // Pitch (about the yawed y axis) and yaw (about body z) servo reactions.
-  reaction -= Jg * gimbal_acc(1) * (rot_z(x(px::gimbal + 2)) * Vec3::UnitY());
-  reaction -= Jg * gimbal_acc(2) * Vec3::UnitZ();
-  fr.moment_body += reaction;
-  fr.fuel_flow = fuel > 0 ? static_cast<double>(m.engines.size()) * (veh.fuel_idle_kg_s + veh.fuel_per_thrust_kg_per_N_s * thrust) : 0.0;
+  if (cfg.servo_reaction_torque) fr.moment_body += servo_reaction_torque(m, cfg, x, gimbal_acc, w_i);
+  fr.fuel_flow = fuel > 0 && m.engine_on
+                     ? static_cast<double>(m.engines.size()) * (veh.fuel_idle_kg_s + veh.fuel_per_thrust_kg_per_N_s * thrust)
+                     : 0.0;
 
   // Wind and drag (air-relative velocity, centre of pressure).
   Vec3 wind = Vec3::Zero();
@@ -209,15 +234,15 @@ static void plant_rhs(const Plant::Impl& m, const PlantConfig& cfg, double groun
   }
   if (out_wind) *out_wind = wind;
   const Vec3 v_air_body = R.transpose() * (v_ned - wind);
-  Vec3 drag;
-  for (int i = 0; i < 3; ++i) drag(i) = -0.5 * m.air_density * cfg.cda_body_m2(i) * v_air_body(i) * std::abs(v_air_body(i));
+  // Quadratic drag with per-axis areas: F_i = -1/2 rho CdA_i |v_a| v_a,i.
+  const Vec3 drag = (-0.5 * m.air_density * v_air_body.norm()) * cfg.cda_body_m2.cwiseProduct(v_air_body);
   fr.force_body += drag;
   fr.moment_body += (veh.center_of_pressure_body_m - mp.cg_body_m).cross(drag);
 
   // Ground contact: spring-damper feet with regularised Coulomb friction.
   if (cfg.ground) {
-    for (const Vec3& f : m.feet_body) {
-      const Vec3 r = f - mp.cg_body_m;
+    for (size_t k = 0; k < m.feet_body.size(); ++k) {
+      const Vec3 r = m.feet_body[k] - mp.cg_body_m;
       const Vec3 pf = p_ned + R * r;
       const double pen = pf(2) - ground_down;
       if (pen <= 0) continue;
@@ -225,8 +250,9 @@ static void plant_rhs(const Plant::Impl& m, const PlantConfig& cfg, double groun
       const double fn = std::max(0.0, m.k_foot * pen + m.c_foot * vf(2));
       if (fn <= 0) continue;
       fr.contact = true;
+      fr.foot_normal_N[k] = fn;
       const Vec2 vt(vf(0), vf(1));
-      const Vec2 ft = -kGroundFriction * fn * vt / std::sqrt(vt.squaredNorm() + kFrictionSlip_m_s * kFrictionSlip_m_s);
+      const Vec2 ft = -m.mu * fn * vt / std::sqrt(vt.squaredNorm() + m.slip * m.slip);
       const Vec3 F(ft(0), ft(1), -fn);
       fr.contact_ned += F;
       fr.contact_moment_body += r.cross(R.transpose() * F);
@@ -237,7 +263,9 @@ static void plant_rhs(const Plant::Impl& m, const PlantConfig& cfg, double groun
   // Translation in the rotating ECEF frame.
   const Vec3 force_ned = R * fr.force_body + fr.contact_ned;
   Vec3 acc_ecef;
-  if (cfg.flat_earth) {
+  if (!cfg.gravity) {
+    acc_ecef = Vec3::Zero();
+  } else if (cfg.flat_earth) {
     acc_ecef = m.R_ned_to_ecef * Vec3(0, 0, m.flat_g);
   } else {
     const Vec3 r_ecef = m.site_ecef + dr;
@@ -271,22 +299,43 @@ Plant::Plant(const VehicleParams& vehicle, const ScenarioParams& scenario, const
   for (const EngineMount& e : engine_mounts(vehicle)) {
     m.engines.push_back(EngineGeometry{e.position_body_m, euler_zyx_to_rotation(e.install_euler_rad)});
     m.engine_y_axes.push_back(m.engines.back().install * Vec3::UnitY());
+    m.trim_axis_sum += m.engine_y_axes.back();
   }
   m.R_misalignment = rot_z(config.thrust_misalignment_rad(1)) * rot_y(config.thrust_misalignment_rad(0));
   m.gimbal_frame_inertia = vtvl::gimbal_frame_inertia(vehicle);
-  for (int k = 0; k < 4; ++k) {
-    const double a = kPi / 4 + k * kPi / 2;
-    m.feet_body[k] = Vec3(kFootStation_m, kFootRadius_m * std::cos(a), kFootRadius_m * std::sin(a));
+  const LandingGear& gear = vehicle.landing_gear;
+  m.feet_body = gear.feet_body_m;
+  m.k_foot = gear.stiffness_N_m;
+  m.c_foot = gear.damping_N_s_m;
+  m.mu = gear.friction_coefficient;
+  m.slip = gear.friction_slip_speed_m_s;
+  m.feet_station_m = 0;
+  for (const Vec3& f : m.feet_body) m.feet_station_m += f(0) / static_cast<double>(m.feet_body.size());
+  {
+    // Support polygon in the body y-z plane: the feet ordered by angle; the
+    // CG line's distance to its nearest edge (negative: outside the polygon).
+    const MassProperties mp0 = m.model.mass_properties(vehicle.fuel_initial_kg);
+    const Vec2 c(mp0.cg_body_m(1) + config.cg_offset_m(1), mp0.cg_body_m(2) + config.cg_offset_m(2));
+    std::vector<Vec2> f;
+    for (const Vec3& p : m.feet_body) f.emplace_back(p(1), p(2));
+    std::sort(f.begin(), f.end(), [](const Vec2& a, const Vec2& b) { return std::atan2(a(1), a(0)) < std::atan2(b(1), b(0)); });
+    double d = 1e9;
+    for (size_t k = 0; k < f.size(); ++k) {
+      const Vec2 a = f[k], b = f[(k + 1) % f.size()];
+      const Vec2 e = (b - a).normalized();
+      d = std::min(d, e(0) * (c(1) - a(1)) - e(1) * (c(0) - a(0)));  // > 0 inside (counter-clockwise order)
+    }
+    m.tip_edge_m = d;
   }
+  m.altimeter_zero_m = vehicle.sensors.altimeter_position_body_m(0) - m.feet_station_m;
   m.air_density = isa_density_kg_m3(vehicle.site.altitude_m);
   m.flat_g = config.flat_earth_gravity_m_s2 > 0 ? config.flat_earth_gravity_m_s2 : gravity_ecef(m.site_ecef).norm();
-  const double m_full = m.model.mass_properties(vehicle.fuel_initial_kg).mass_kg;
-  m.k_foot = m_full * m.flat_g / kGroundDeflection_m / 4.0;
-  m.c_foot = 2 * kGroundDamping * std::sqrt(m.k_foot * m_full / 4.0);
   m.wind_on = config.wind && scenario.wind.enabled;
   m.dt_imu = 1.0 / vehicle.sensors.imu_rate_hz;
   m.dt_att = 1.0 / vehicle.sensors.attitude_rate_hz;
   m.dt_pos = 1.0 / vehicle.sensors.position_rate_hz;
+  m.dt_alt = 1.0 / vehicle.sensors.altimeter_rate_hz;
+  m.dt_leg = 1.0 / vehicle.sensors.leg_switch_rate_hz;
   Dp54Settings s;
   s.rtol = config.rtol;
   s.atol = config.atol;
@@ -322,6 +371,9 @@ void Plant::reset(std::uint64_t seed) {
   double low = -1e9;
   for (const Vec3& f : m.feet_body) low = std::max(low, (is.position_ned_m + R * (f - mp.cg_body_m))(2));
   ground_down_m_ = low;
+  takeoff_ground_down_m_ = low;
+  landing_surface_active_ = false;
+  m.engine_on = true;
   for (int i = 0; i < 3; ++i) {
     for (int blk : {px::cmd, px::motor, px::play, px::gimbal, px::flex}) x_(blk + i) = is.gimbal_rad(i);
   }
@@ -348,14 +400,32 @@ void Plant::reset(std::uint64_t seed) {
   m.rng_enc.reset(split_seed(seed, 5));
   m.rng_load.reset(split_seed(seed, 6));
   m.rng_bias.reset(split_seed(seed, 7));
+  m.rng_alt.reset(split_seed(seed, 8));
   m.bias_gm.setZero();
-  m.n_imu = m.n_att = m.n_pos = 0;
+  m.n_imu = m.n_att = m.n_pos = m.n_alt = m.n_leg = 0;
   m.next_imu = m.dt_imu;
   m.next_att = m.dt_att;
   m.next_pos = m.dt_pos;
+  m.next_alt = m.dt_alt;
+  m.next_leg = m.dt_leg;
   m.was_on_ground = true;
   m.dp.restart();
   m.freeze_mass(x_(px::fuel), cfg_.cg_offset_m);
+  // Leg switches start in the state the initial contact forces give.
+  {
+    VecX dx(px::n);
+    Forces fr;
+    plant_rhs(m, cfg_, ground_down_m_, 0.0, x_, dx, &fr, nullptr);
+    for (size_t k = 0; k < m.feet_body.size(); ++k) {
+      m.leg_switch[k] = fr.foot_normal_N[k] > m.vehicle.sensors.leg_switch_force_threshold_N;
+      m.leg_pending[k] = -1;
+    }
+  }
+}
+
+double Plant::tip_angle_rad() const {
+  const MassProperties& mp = impl_->mp_tick;
+  return std::atan2(impl_->tip_edge_m, mp.cg_body_m(0) - impl_->feet_station_m);
 }
 
 PlantTruth Plant::truth() const {
@@ -384,14 +454,23 @@ PlantTruth Plant::truth() const {
   tr.specific_force_body_m_s2 = (fr.force_body + R.transpose() * fr.contact_ned) / mp.mass_kg;
   tr.height_m = fr.height;
   tr.on_ground = fr.contact;
+  tr.engine_on = m.engine_on;
+  tr.foot_normal_N = fr.foot_normal_N;
+  for (size_t k = 0; k < m.feet_body.size(); ++k) tr.foot_load_N += fr.foot_normal_N[k];
   return tr;
 }
 
 IntegratorStatus Plant::step(double t_end, const Input& u, std::vector<SensorSample>& out) {
+  return step(t_end, PlantCommand{u, impl_->engine_on}, out);
+}
+
+IntegratorStatus Plant::step(double t_end, const PlantCommand& c, std::vector<SensorSample>& out) {
   Impl& m = *impl_;
+  const Input& u = c.u;
   if (!(t_end > t_)) return IntegratorStatus::ok;
   if (!u.allFinite()) throw std::invalid_argument("Plant::step: non-finite command");
   m.u_held = u;
+  m.engine_on = c.engine_on;
   if (cfg_.throttle_delay_s > 0) {
     m.throttle_history.emplace_back(t_, u(iu::throttle));
     // Forget what can no longer be reached by the delay.
@@ -406,7 +485,7 @@ IntegratorStatus Plant::step(double t_end, const Input& u, std::vector<SensorSam
   auto rhs = [&](double t, const VecX& x, VecX& dx) { plant_rhs(m, cfg_, ground_down_m_, t, x, dx, nullptr, nullptr); };
   IntegratorStatus status = IntegratorStatus::ok;
   while (t_ < t_end - 1e-12) {
-    double t_next = std::min({t_end, m.next_imu, m.next_att, m.next_pos});
+    double t_next = std::min({t_end, m.next_imu, m.next_att, m.next_pos, m.next_alt, m.next_leg});
     // A delayed throttle command switches inside the interval: stop there too.
     if (cfg_.throttle_delay_s > 0)
       for (const auto& h : m.throttle_history) {
@@ -429,11 +508,20 @@ IntegratorStatus Plant::step(double t_end, const Input& u, std::vector<SensorSam
     const bool imu_due = t_ >= m.next_imu - 1e-9;
     const bool att_due = t_ >= m.next_att - 1e-9;
     const bool pos_due = t_ >= m.next_pos - 1e-9;
-    if (imu_due || att_due || pos_due) {
+    const bool alt_due = t_ >= m.next_alt - 1e-9;
+    const bool leg_due = t_ >= m.next_leg - 1e-9;
+    if (imu_due || att_due || pos_due || alt_due || leg_due) {
       const PlantTruth tr = truth();
       // Contact bookkeeping at the sensor rate.
       const double tilt = tilt_from_vertical(tr.q_body_to_ned);
-      if (!tr.on_ground && tr.height_m > 0.02) contact_.airborne_once = true;
+      if (!tr.on_ground && tr.height_m > kLiftoffClearance_m) contact_.airborne_once = true;
+      // Clear of the pad and of the landing surface: from now on the ground is the landing surface.
+      if (!landing_surface_active_ && !tr.on_ground &&
+          tr.height_m > std::max(0.0, cfg_.landing_surface_height_m) + kLiftoffClearance_m) {
+        landing_surface_active_ = true;
+        ground_down_m_ = takeoff_ground_down_m_ - cfg_.landing_surface_height_m;
+        m.dp.restart();
+      }
       if (tr.on_ground && !m.was_on_ground && contact_.airborne_once) {
         ++contact_.touchdowns;
         contact_.touchdown_vertical_speed_m_s = std::max(contact_.touchdown_vertical_speed_m_s, tr.velocity_ned_m_s(2));
@@ -441,8 +529,7 @@ IntegratorStatus Plant::step(double t_end, const Input& u, std::vector<SensorSam
       m.was_on_ground = tr.on_ground;
       if (tr.on_ground) {
         contact_.max_tilt_on_ground_rad = std::max(contact_.max_tilt_on_ground_rad, tilt);
-        if (tilt > std::atan2(kFootRadius_m, m.model.mass_properties(tr.fuel_kg).cg_body_m(0) - kFootStation_m))
-          contact_.tipped_over = true;
+        if (tilt > tip_angle_rad()) contact_.tipped_over = true;
       }
       if (imu_due) {
         const double dt = m.dt_imu;
@@ -503,6 +590,52 @@ IntegratorStatus Plant::step(double t_end, const Input& u, std::vector<SensorSam
         }
         out.push_back(p);
         m.next_pos = static_cast<double>(++m.n_pos + 1) * m.dt_pos;
+      }
+      if (alt_due) {
+        // Slant range along the boresight (body -x) to the flat ground below.
+        const Mat3 R = quat_to_rotation<double>(tr.q_body_to_ned);
+        const Vec3 p_alt = tr.position_ned_m + R * (sp.altimeter_position_body_m - m.mp_tick.cg_body_m);
+        const Vec3 beam = -R.col(0);
+        SensorSample a;
+        a.t_s = t_;
+        a.kind = SensorKind::altimeter;
+        double range = sp.altimeter_range_max_m;
+        bool valid = false;
+        if (beam(2) > 1e-3) {
+          range = (ground_down_m_ - p_alt(2)) / beam(2);
+          valid = range >= sp.altimeter_range_min_m && range <= sp.altimeter_range_max_m;
+        }
+        const double noise_alt = noise ? sp.altimeter_noise_m * m.rng_alt.next() : 0.0;
+        a.v[0] = valid ? range + noise_alt - m.altimeter_zero_m : sp.altimeter_range_max_m - m.altimeter_zero_m;
+        a.v[1] = valid ? 1.0 : 0.0;
+        out.push_back(a);
+        m.next_alt = static_cast<double>(++m.n_alt + 1) * m.dt_alt;
+      }
+      if (leg_due) {
+        VecX dxl(px::n);
+        Forces fr;
+        plant_rhs(m, cfg_, ground_down_m_, t_, x_, dxl, &fr, nullptr);
+        SensorSample l;
+        l.t_s = t_;
+        l.kind = SensorKind::leg_contact;
+        int mask = 0;
+        for (size_t k = 0; k < m.feet_body.size(); ++k) {
+          const bool raw = fr.foot_normal_N[k] > sp.leg_switch_force_threshold_N;
+          if (raw == m.leg_switch[k]) {
+            m.leg_pending[k] = -1;
+          } else {
+            if (m.leg_pending[k] < 0) m.leg_pending[k] = t_;
+            if (t_ - m.leg_pending[k] >= sp.leg_switch_debounce_s - 1e-9) {
+              m.leg_switch[k] = raw;
+              m.leg_pending[k] = -1;
+            }
+          }
+          if (m.leg_switch[k]) mask |= 1 << k;
+        }
+        l.v[0] = mask != 0 ? 1.0 : 0.0;
+        l.v[1] = static_cast<double>(mask);
+        out.push_back(l);
+        m.next_leg = static_cast<double>(++m.n_leg + 1) * m.dt_leg;
       }
     }
   }

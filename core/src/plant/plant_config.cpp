@@ -15,6 +15,7 @@ PlantConfig make_plant_config(const VehicleParams& v, const std::string& name) {
   c.motor_rate_limit = mismatch;
   c.motor_time_constant_s = v.motor_time_constant_s;
   c.motor_rate_limit_rad_s = v.motor_rate_limit_rad_s;
+  c.servo_reaction_torque = mismatch;  // paper section 4: a high-fidelity addition
   c.backlash = mismatch;
   c.backlash_half_width_rad = v.backlash_half_width_rad;
   c.compliance = mismatch;
@@ -54,6 +55,10 @@ PlantConfig make_plant_config(const VehicleParams& v, const std::string& name) {
     c.ground_effect_height_m = e.ground_effect->height_scale_m;
   }
   if (e.thrust_misalignment_rad) c.thrust_misalignment_rad = *e.thrust_misalignment_rad;
+  if (e.servo_reaction_inertia_scale) {
+    c.servo_reaction_torque = true;
+    c.servo_reaction_inertia_scale = *e.servo_reaction_inertia_scale;
+  }
   return c;
 }
 

@@ -12,8 +12,10 @@ namespace vtvl {
 
 class BacklashInverse {
  public:
-  // half_width: play per axis [rad]; limits: the actuator's command limits
-  // [rad]; dead_zone: a desired move smaller than this holds the motor [rad].
+  // half_width: play per axis [rad]; limits: the servo motor's travel [rad]
+  // (vehicle file gimbal.motor.travel_limits_deg: with travel >= command
+  // limit + half-width the gimbal side reaches every command the controller
+  // may issue); dead_zone: a desired move smaller than this holds the motor [rad].
   BacklashInverse(const Vec3& half_width, const Vec3& limits, double dead_zone)
       : hw_(half_width), lim_(limits), dz_(dead_zone) {}
 

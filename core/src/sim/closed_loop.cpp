@@ -80,6 +80,12 @@ Vec3 draw_cg_offset(const Vec3& bounds_m, std::uint64_t seed) {
   return o;
 }
 
+double draw_landing_pad_height(double bound_m, std::uint64_t seed) {
+  std::mt19937_64 rng(split_seed(seed, 108));  // stream 108: the landing surface height
+  const double u = static_cast<double>(rng() >> 11) * (1.0 / 9007199254740992.0);
+  return bound_m * (2 * u - 1);
+}
+
 ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerParams& controller,
                                  const ScenarioParams& scenario, const ClosedLoopConfig& config, std::uint64_t seed) {
   if (config.controller != "nmpc" && config.controller != "pid")
@@ -88,6 +94,9 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
     throw InputError("", "estimator", "must be \"ekf\" or \"truth\", got \"" + config.estimator + "\"");
   PlantConfig pc = config.plant;
   if (config.draw_cg_offset) pc.cg_offset_m += draw_cg_offset(scenario.disturbances.cg_offset_bounds_m, seed);
+  pc.landing_surface_height_m = scenario.landing.pad_height_m;
+  if (config.draw_landing_pad_height)
+    pc.landing_surface_height_m += draw_landing_pad_height(scenario.disturbances.landing_pad_height_bound_m, seed);
   pc.rtol = scenario.simulation.relative_tolerance;
   pc.atol = scenario.simulation.absolute_tolerance;
   Plant plant(vehicle, scenario, pc, seed);
@@ -96,6 +105,7 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
   res.columns = trajectory_columns();
   ClosedLoopMetrics& M = res.metrics;
   M.cg_offset_m = pc.cg_offset_m;
+  M.landing_pad_height_m = pc.landing_surface_height_m;
 
   const double Ts = 1.0 / scenario.simulation.controller_rate_hz;
   const double T_end = scenario.duration_s;
@@ -162,7 +172,7 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
   if (controller.compensation.gimbal_backlash_inverse) {
     const Vec3 hw = vehicle.effects.gimbal_backlash_half_width_rad ? *vehicle.effects.gimbal_backlash_half_width_rad
                                                                     : vehicle.backlash_half_width_rad;
-    inverse = std::make_unique<BacklashInverse>(hw, vehicle.command_limits_rad, controller.compensation.dead_zone_rad);
+    inverse = std::make_unique<BacklashInverse>(hw, vehicle.motor_travel_limits_rad, controller.compensation.dead_zone_rad);
     inverse->reset(u_applied);
   }
   if (config.keep_sensors) {
@@ -273,6 +283,7 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
       }
     }
     u_pending = inverse ? inverse->apply(u_new) : u_new;
+    if (config.keep_sensors) res.controller_commands.push_back(u_new);
     const double delay = std::min(0.999 * Ts, config.measured_delay ? solve_s : config.compute_delay_s);
     // Advance the plant: the old command until the delay has passed, then the new one.
     const double t_switch = t_k + delay;
