@@ -34,6 +34,8 @@ class ScenarioRun:
     trajectories: dict[int, pd.DataFrame] = field(default_factory=dict)
     config: dict = field(default_factory=dict)
     sensor_logs: dict[int, pd.DataFrame] = field(default_factory=dict)  # measured-log tables (keep_sensors)
+    # the controller's own commands per step, before the backlash inverse (keep_sensors)
+    controller_commands: dict[int, pd.DataFrame] = field(default_factory=dict)
 
     @property
     def metrics(self) -> pd.DataFrame:
@@ -155,7 +157,10 @@ def simulate(scenario: str = "I", seeds=(0,), vehicle: PathOrDict | None = None,
         if "sensors" in r:
             from vtvl.plant import COMMAND_COLUMNS, sensor_frame
             cmds = pd.DataFrame(r.pop("commands"), columns=["time_s"] + COMMAND_COLUMNS)
+            cmds["cmd_engine_on"] = 1.0  # the engines run for the whole flight
             result.sensor_logs[r["seed"]] = sensor_frame(r.pop("sensors"), cmds)
+            result.controller_commands[r["seed"]] = pd.DataFrame(r.pop("controller_commands"),
+                                                                 columns=COMMAND_COLUMNS)
         traj = pd.DataFrame(r.pop("trajectory"), columns=r.pop("columns"))
         traj["on_ground"] = traj["on_ground"] > 0.5
         if keep_trajectories:

@@ -68,6 +68,7 @@ void bind_sim(nb::module_& m) {
         cfg.plant = make_plant_config(v, plant);
         read_option(plant_options, "wind", cfg.plant.wind);
         read_option(plant_options, "sensor_noise", cfg.plant.sensor_noise);
+        read_option(plant_options, "servo_reaction_torque", cfg.plant.servo_reaction_torque);
         cfg.compute_delay_s = compute_delay_s;
         cfg.measured_delay = measured_delay;
         cfg.draw_cg_offset = draw_cg_offset;

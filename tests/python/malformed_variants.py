@@ -185,6 +185,7 @@ EFFECTS_EXAMPLE = {
     "gyro_bias": {"bias_rad_s": [0.001, -0.0005, 0.0002]},
     "ground_effect": {"gain": 0.1, "height_scale_m": 0.3},
     "thrust_misalignment": {"angle_rad": [0.005, -0.003]},
+    "servo_reaction_torque": {"inertia_scale": 1.0},
 }
 
 #: effect name -> {parameter: vector length or None for a scalar}, from docs/measured-data.md
@@ -201,6 +202,7 @@ EFFECT_PARAMETERS = {
     "gyro_bias": {"bias_rad_s": 3},
     "ground_effect": {"gain": None, "height_scale_m": None},
     "thrust_misalignment": {"angle_rad": 2},
+    "servo_reaction_torque": {"inertia_scale": None},
 }
 
 PID_GAINS_EXAMPLE = {  # the tuned gains the shipped controller file holds
@@ -321,6 +323,14 @@ MALFORMED_VARIANTS = [
     variant(V, "negative-noise", set_(("sensors", "position_noise_m"), -0.02)),
     variant(V, "zero-rate", set_(("sensors", "imu_rate_hz"), 0.0)),
     variant(V, "gimbal-limit-above-90-deg", set_(("gimbal", "command_limits_deg", 1), 120.0)),
+    variant(V, "landing-gear-two-feet", set_(("landing_gear", "feet_body_m"), [[0, 0.1, 0.1], [0, -0.1, -0.1]])),
+    variant(V, "landing-gear-negative-stiffness", set_(("landing_gear", "stiffness_N_m_each"), -5.0)),
+    variant(V, "landing-gear-missing-friction", delete(("landing_gear", "friction_coefficient"))),
+    variant(V, "missing-landing-gear", delete(("landing_gear",))),
+    variant(V, "altimeter-unknown-key", set_(("sensors", "altimeter", "beam_deg"), 3.0)),
+    variant(V, "leg-switch-negative-debounce", set_(("sensors", "leg_switches", "debounce_s"), -0.1)),
+    variant(V, "idle-throttle-one", set_(("engines", "idle_throttle"), 1.0)),
+    variant(V, "motor-travel-above-90-deg", set_(("gimbal", "motor", "travel_limits_deg", 2), 95.0)),
     variant(V, "effect-wrong-parameter-name",
             _effects(gimbal_backlash={"half_width_deg": [1.0, 2.0, 2.0]}),
             path=("effects", "gimbal_backlash", "half_width_deg"),

@@ -11,6 +11,7 @@ MEASURED_LOG_COLUMNS = {
     "meas_gimbal_x_rad", "meas_gimbal_y_rad", "meas_gimbal_z_rad", "meas_thrust_N",
     "gyro_x_rad_s", "gyro_y_rad_s", "gyro_z_rad_s", "accel_x_m_s2", "accel_y_m_s2", "accel_z_m_s2",
     "att_qw", "att_qx", "att_qy", "att_qz", "pos_n_m", "pos_e_m", "pos_d_m", "vel_n_m_s", "vel_e_m_s", "vel_d_m_s",
+    "height_agl_m", "leg_contact",
 }
 
 
@@ -75,3 +76,55 @@ def test_same_seed_same_data_other_seed_differs():
 def test_missing_command_column_is_refused():
     with pytest.raises(ValueError, match="cmd_throttle"):
         vtvl.run_plant(commands=commands().drop(columns=["cmd_throttle"]), duration_s=1.0)
+
+
+def test_engine_cut_column_stops_the_fuel_flow_and_spools_the_thrust_down():
+    cmds = commands(4.0)
+    cmds["cmd_engine_on"] = np.where(cmds.time_s < 2.0, 1.0, 0.0)
+    r = vtvl.run_plant(commands=cmds, plant="ideal", duration_s=4.0, seed=1, sensor_noise=False, wind=False,
+                       ground=False)
+    tr = r.truth
+    on, off = tr[tr.time_s < 1.99], tr[tr.time_s > 2.01]
+    assert on.engine_on.all() and not off.engine_on.any()
+    # the fuel equals the integral of the flow law while on and stays constant after the cut
+    ff = vtvl.load_vehicle_dict()["engines"]["fuel_flow"]
+    flow = 2 * ff["idle_kg_s"] + ff["per_thrust_kg_per_N_s"] * on.thrust_N.to_numpy()
+    burnt = np.trapezoid(flow, on.time_s)
+    assert abs((tr.fuel_kg.iloc[0] - on.fuel_kg.iloc[-1]) - burnt) < 1e-3 * burnt
+    assert np.ptp(off.fuel_kg) == 0.0
+    assert off.thrust_N.iloc[-1] < 0.1 * on.thrust_N.iloc[-1]
+    assert r.sensors.cmd_engine_on.isin([0.0, 1.0]).all()
+    with pytest.raises(ValueError, match="cmd_engine_on"):
+        bad = cmds.copy()
+        bad["cmd_engine_on"] = 0.5
+        vtvl.run_plant(commands=bad, plant="ideal", duration_s=1.0)
+
+
+def test_altimeter_and_leg_switches_in_the_measured_log_columns():
+    r = vtvl.run_plant(commands=commands(3.0), plant="ideal", duration_s=3.0, seed=2, wind=False)
+    s = r.sensors
+    alt = s.dropna(subset=["height_agl_m"])
+    assert len(alt) == 150  # 50 Hz over 3 s (all within range)
+    legs = s.dropna(subset=["leg_contact"])
+    assert len(legs) == 600  # 200 Hz
+    assert set(legs.leg_contact.unique()) <= {0.0, 1.0}
+    # the altimeter follows the true feet height within its noise (vehicle file: 0.02 m)
+    tr = r.truth.set_index(np.round(r.truth.time_s, 6))
+    h_true = tr.loc[np.round(alt.time_s, 6), "height_m"].to_numpy()
+    err = alt.height_agl_m.to_numpy() - h_true
+    assert abs(err.mean()) < 0.01 and 0.012 < err.std() < 0.03
+
+
+def test_measured_log_binary_columns_are_checked(tmp_path):
+    from vtvl.validation.logs import LogFormatError, read_log, write_log
+    r = vtvl.run_plant(commands=commands(1.0), plant="ideal", duration_s=1.0, seed=2)
+    df = r.sensors.copy()
+    df["cmd_engine_on"] = 1.0
+    write_log(tmp_path / "ok", "flight", df, vtvl.load_vehicle_dict())
+    log = read_log(tmp_path / "ok.csv")
+    assert {"cmd_engine_on", "height_agl_m", "leg_contact"} <= set(log.columns)
+    i = int(df.leg_contact.first_valid_index())
+    df.loc[i, "leg_contact"] = 2.0
+    write_log(tmp_path / "bad", "flight", df, vtvl.load_vehicle_dict())
+    with pytest.raises(LogFormatError, match=rf"row {i + 1}: column leg_contact: must be 0 or 1"):
+        read_log(tmp_path / "bad.csv")

@@ -36,7 +36,6 @@ GYRO_WINDOW_S = 1.0    # reset of the integrated angular-acceleration residual
 ATT_WINDOW_S = 10.0    # reset of the gyro-integrated attitude residual
 WHERE_WINDOW_S = 1.0   # time resolution of "where"
 GROUND_CLEARANCE_M = 0.05
-FOOT_RADIUS_M, FOOT_STATION_M = 0.20, 0.0   # the plant's landing feet (plant.cpp)
 EARTH_RATE_RAD_S = 7.2921150e-5
 PYTHON_SIDE_FLIGHT = {"thrust_scale", "ground_effect", "aero_drag", "cg_offset", "gyro_bias", "thrust_misalignment"}
 
@@ -337,8 +336,7 @@ class FlightProblem(Problem):
                              ("pos_n_m", "pos_e_m", "pos_d_m")], 1)
         # feet height above the ground the vehicle started on
         cg0 = self.cg_grid[-1]
-        feet = np.array([[FOOT_STATION_M, FOOT_RADIUS_M * math.cos(a), FOOT_RADIUS_M * math.sin(a)]
-                         for a in (math.pi / 4 + k * math.pi / 2 for k in range(4))])
+        feet = np.asarray(self.vehicle["landing_gear"]["feet_body_m"], float)  # the vehicle file's gear
         R0 = quat_to_rot(q_init[None])[0] if not self.has_att else quat_to_rot(self.att_q[:1])[0]
         ground = np.max((R0 @ (feet - cg0).T)[2])
         feet_d = self.pos[:, 2][:, None] + np.einsum("nj,kj->nk", self.R[:, 2, :], feet - cg0)
@@ -518,23 +516,29 @@ class FlightProblem(Problem):
             M += np.cross(self.eng_pos[k] - cg, f)
         cda = np.asarray(effects.get("aero_drag", {}).get("cda_body_m2", self.cda0), float)
         vb = np.einsum("nji,nj->ni", self.R, self.vel)
-        drag = -0.5 * self.rho * cda * vb * np.abs(vb)
+        drag = -0.5 * self.rho * cda * vb * np.linalg.norm(vb, axis=1, keepdims=True)  # |v_a| v_a,i
         F += drag
         M += np.cross(self.cop - cg, drag)
-        # servo reaction torques per unit gimbal acceleration (their integral uses rate increments)
-        g = np.stack([a["gimbal_x_rad"], a["gimbal_y_rad"], a["gimbal_z_rad"]], 1)
-        R_gs = (_rot_z(g[:, 2]) @ _rot_y(g[:, 1])) if comp else R_g
-        dir_x = -self.Je * np.einsum("nij,kj->ni", R_gs, self.eng_y)
-        dir_y = -self.Jg * (_rot_z(g[:, 2]) @ np.array([0.0, 1.0, 0.0]))
-        dir_z = -self.Jg * np.tile([0.0, 0.0, 1.0], (n, 1))
         bias = np.asarray(effects.get("gyro_bias", {}).get("bias_rad_s", [0.0, 0.0, 0.0]), float)
         w = self.gyro - bias
         Jw = np.einsum("nij,nj->ni", J, w)
+        # Servo reaction torque (measured-data.md, servo_reaction_torque), only where the
+        # vehicle lists the effect: -(d h_g/dt)_body - w x h_g. The first part enters the
+        # integrated residual as -J^-1 dh_g (the gimbal accelerations are not measured).
+        h_g = None
+        sr = effects.get("servo_reaction_torque")
+        if sr is not None:
+            g = np.stack([a["gimbal_x_rad"], a["gimbal_y_rad"], a["gimbal_z_rad"]], 1)
+            gr = np.stack([a["gimbal_rate_x_rad_s"], a["gimbal_rate_y_rad_s"], a["gimbal_rate_z_rad_s"]], 1)
+            Rz = _rot_z(g[:, 2])
+            a_y = Rz @ np.array([0.0, 1.0, 0.0])
+            a_x = np.einsum("nij,j->ni", Rz @ _rot_y(g[:, 1]), self.eng_y.sum(axis=0))
+            h_g = float(sr["inertia_scale"]) * (self.Je * gr[:, :1] * a_x + self.Jg * gr[:, 1:2] * a_y
+                                                 + self.Jg * gr[:, 2:3] * np.array([0.0, 0.0, 1.0]))
+            M = M - np.cross(w, h_g)
         alpha = np.einsum("nij,nj->ni", Jinv, M - np.cross(w, Jw))
-        return {"specific_force": F / mass[:, None], "alpha": alpha, "Jinv": Jinv,
-                "reaction_dirs": (dir_x, dir_y, dir_z),
-                "gimbal_rate": np.stack([a["gimbal_rate_x_rad_s"], a["gimbal_rate_y_rad_s"],
-                                         a["gimbal_rate_z_rad_s"]], 1), "bias": bias, "act": a}
+        return {"specific_force": F / mass[:, None], "alpha": alpha, "Jinv": Jinv, "h_g": h_g,
+                "bias": bias, "act": a}
 
     def _residuals(self, effects):
         m = self.model(effects)
@@ -549,10 +553,8 @@ class FlightProblem(Problem):
         alpha = m["alpha"]
         inc = 0.5 * (alpha[1:] + alpha[:-1]) * dt[:, None]
         Jinv_mid = 0.5 * (m["Jinv"][1:] + m["Jinv"][:-1])
-        grate = m["gimbal_rate"]
-        for k, dirs in enumerate(m["reaction_dirs"]):
-            dmid = 0.5 * (dirs[1:] + dirs[:-1])
-            inc += np.einsum("nij,nj->ni", Jinv_mid, dmid * np.diff(grate[:, k])[:, None])
+        if m["h_g"] is not None:
+            inc -= np.einsum("nij,nj->ni", Jinv_mid, np.diff(m["h_g"], axis=0))
         cum = np.concatenate([np.zeros((1, 3)), np.cumsum(inc, axis=0)])
         used = self.win_gyro >= 0
         res = np.zeros((used.sum(), 3))

@@ -26,6 +26,9 @@ ACCEL = ["accel_x_m_s2", "accel_y_m_s2", "accel_z_m_s2"]
 ATT = ["att_qw", "att_qx", "att_qy", "att_qz"]
 POS = ["pos_n_m", "pos_e_m", "pos_d_m"]
 VEL = ["vel_n_m_s", "vel_e_m_s", "vel_d_m_s"]
+ENGINE = ["cmd_engine_on"]                  # 0 or 1: the engine switch commanded
+LANDING = ["height_agl_m", "leg_contact"]   # altimeter [m]; 0 or 1, any leg switch closed
+BINARY = ["cmd_engine_on", "leg_contact"]   # columns whose samples are 0 or 1
 
 REQUIRED = {
     "gimbal_bench": ["time_s"] + CMD_GIMBAL + MEAS_GIMBAL,
@@ -34,10 +37,11 @@ REQUIRED = {
 }
 OPTIONAL = {
     "gimbal_bench": [],
-    "thrust_bench": [],
-    "flight": MEAS_GIMBAL + ACCEL + ATT,
+    "thrust_bench": ENGINE,
+    "flight": MEAS_GIMBAL + ACCEL + ATT + ENGINE + LANDING,
 }
-ALL_KNOWN = ["time_s"] + CMD_GIMBAL + ["cmd_throttle"] + MEAS_GIMBAL + ["meas_thrust_N"] + GYRO + ACCEL + ATT + POS + VEL
+ALL_KNOWN = (["time_s"] + CMD_GIMBAL + ["cmd_throttle"] + MEAS_GIMBAL + ["meas_thrust_N"] + GYRO + ACCEL + ATT + POS
+             + VEL + ENGINE + LANDING)
 COMMAND_COLUMNS = CMD_GIMBAL + ["cmd_throttle"]
 
 
@@ -230,6 +234,13 @@ def validate_samples(path: Path, kind: str, df: pd.DataFrame) -> None:
     for c in REQUIRED[kind]:
         if df[c].notna().sum() == 0:
             raise _err(path, None, c, "required column has no samples")
+    for c in BINARY:
+        if c in df.columns:
+            v = df[c].to_numpy(float)
+            bad = ~np.isnan(v) & (v != 0) & (v != 1)
+            if bad.any():
+                i = int(np.flatnonzero(bad)[0])
+                raise _err(path, i + 1, c, f"must be 0 or 1, got {v[i]:.9g}")
 
 
 def read_log(path: Union[str, Path]) -> MeasuredLog:
