@@ -125,6 +125,20 @@ def case_core_options(case: dict) -> dict:
     return {"nmpc_prediction_backlash": "gimbal_backlash" in case.get("nmpc_prediction_includes", [])}
 
 
+def engine_switch_commands(cmds: pd.DataFrame, switch_times, switch_states) -> pd.DataFrame:
+    """The command table with the engine switch as a `cmd_engine_on` column (0/1), a row added
+    at every switch instant (the commands in force held), so the zero-order hold keeps both."""
+    t_sw = np.asarray(switch_times, float)
+    s_sw = np.asarray(switch_states, float)
+    extra = cmds.iloc[np.clip(np.searchsorted(cmds.time_s.to_numpy(), t_sw + 1e-12, side="right") - 1, 0,
+                              len(cmds) - 1)].copy()
+    extra["time_s"] = t_sw
+    out = pd.concat([cmds, extra]).sort_values("time_s", kind="stable").drop_duplicates("time_s", keep="last")
+    idx = np.clip(np.searchsorted(t_sw, out.time_s.to_numpy() + 1e-12, side="right") - 1, 0, len(t_sw) - 1)
+    out["cmd_engine_on"] = s_sw[idx] if len(t_sw) else 1.0
+    return out.reset_index(drop=True)
+
+
 def simulate(scenario: str = "I", seeds=(0,), vehicle: PathOrDict | None = None,
              controller: PathOrDict | None = None, scenario_file: PathOrDict | None = None,
              estimator: str = "ekf", nmpc_method: str = "", compute_delay_s: float = 0.01,
@@ -156,8 +170,8 @@ def simulate(scenario: str = "I", seeds=(0,), vehicle: PathOrDict | None = None,
     for r in runs:
         if "sensors" in r:
             from vtvl.plant import COMMAND_COLUMNS, sensor_frame
-            cmds = pd.DataFrame(r.pop("commands"), columns=["time_s"] + COMMAND_COLUMNS)
-            cmds["cmd_engine_on"] = 1.0  # the engines run for the whole flight
+            cmds = engine_switch_commands(pd.DataFrame(r.pop("commands"), columns=["time_s"] + COMMAND_COLUMNS),
+                                          r.pop("engine_on_times_s"), r.pop("engine_on_states"))
             result.sensor_logs[r["seed"]] = sensor_frame(r.pop("sensors"), cmds)
             result.controller_commands[r["seed"]] = pd.DataFrame(r.pop("controller_commands"),
                                                                  columns=COMMAND_COLUMNS)

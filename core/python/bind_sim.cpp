@@ -1,5 +1,7 @@
 // Bindings of the closed loop: one flight or a Monte Carlo batch on C++
 // threads with the GIL released.
+#include <cmath>
+
 #include <nanobind/eigen/dense.h>
 #include <nanobind/nanobind.h>
 #include <nanobind/stl/string.h>
@@ -46,6 +48,31 @@ nb::dict metrics_dict(const ClosedLoopMetrics& m) {
   d["cg_offset_y_m"] = m.cg_offset_m(1);
   d["cg_offset_z_m"] = m.cg_offset_m(2);
   d["landing_pad_height_m"] = m.landing_pad_height_m;
+  d["landing_mode"] = m.landing_mode;
+  if (m.landing_mode == "flight_test") {
+    // NaN where a flight never reached the event (no touchdown, no cut): None in Python.
+    auto num = [&](const char* k, double v) { d[k] = std::isfinite(v) ? nb::cast(v) : nb::none(); };
+    d["touched_down"] = m.touched_down;
+    num("touchdown_time_s", m.touchdown_time_s);
+    num("touchdown_error_xy_m", m.touchdown_error_xy_m);
+    num("touchdown_n_m", m.touchdown_n_m);
+    num("touchdown_e_m", m.touchdown_e_m);
+    num("rest_error_xy_m", m.rest_error_xy_m);
+    num("touchdown_v_down_m_s", m.touchdown_v_down_m_s);
+    num("touchdown_v_horizontal_m_s", m.touchdown_v_horizontal_m_s);
+    num("touchdown_tilt_deg", m.touchdown_tilt_deg);
+    num("touchdown_body_rate_deg_s", m.touchdown_body_rate_deg_s);
+    num("detection_delay_s", m.detection_delay_s);
+    num("max_body_rate_after_cut_deg_s", m.max_body_rate_after_cut_deg_s);
+    d["tipped"] = m.tipped;
+    d["takeoff_excursion_xy_m"] = m.takeoff_excursion_xy_m;
+    num("fuel_to_touchdown_kg", m.fuel_to_touchdown_kg);
+    num("fuel_to_engines_off_kg", m.fuel_to_engines_off_kg);
+    num("fuel_excess_over_hover_kg", m.fuel_excess_over_hover_kg);
+    num("engines_off_time_s", m.engines_off_time_s);
+    d["final_phase"] = m.final_phase;
+    d["abort_reason"] = m.abort_reason;
+  }
   return d;
 }
 
@@ -75,6 +102,7 @@ void bind_sim(nb::module_& m) {
         read_option(plant_options, "disturbance_observer", cfg.disturbance_observer);
         read_option(plant_options, "keep_sensors", cfg.keep_sensors);
         read_option(plant_options, "draw_landing_pad_height", cfg.draw_landing_pad_height);
+        read_option(plant_options, "landing_mode", cfg.landing_mode);
         read_option(plant_options, "nmpc_prediction_backlash", cfg.nmpc_prediction_backlash);
         read_option(plant_options, "nmpc_prediction_backlash_smoothing", cfg.nmpc_prediction_backlash_smoothing);
         std::vector<ClosedLoopResult> runs;
@@ -94,6 +122,9 @@ void bind_sim(nb::module_& m) {
           d["qp_iterations"] = runs[i].qp_iterations;
           d["sqp_iterations"] = runs[i].sqp_iterations;
           d["solve_time_s"] = runs[i].solve_time_s;
+          nb::list events;
+          for (const auto& e : runs[i].mission_events) events.append(nb::make_tuple(e.first, e.second));
+          d["mission_events"] = events;
           if (cfg.keep_sensors) {
             d["sensors"] = sensors_to_dict(runs[i].sensors);
             RowMatX C(static_cast<long>(runs[i].commands.size()), 5);
@@ -106,6 +137,9 @@ void bind_sim(nb::module_& m) {
             for (size_t k = 0; k < runs[i].controller_commands.size(); ++k)
               U.row(static_cast<long>(k)) = runs[i].controller_commands[k].transpose();
             d["controller_commands"] = U;
+            d["engine_on_times_s"] = runs[i].engine_on_times_s;
+            std::vector<int> states(runs[i].engine_on_states.begin(), runs[i].engine_on_states.end());
+            d["engine_on_states"] = states;
           }
           out.append(d);
         }

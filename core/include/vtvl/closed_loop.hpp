@@ -8,7 +8,16 @@
 // the EKF (which models the motor and the play) the commands after it.
 // With nmpc_prediction_backlash (II-naive) the NMPC models the play itself;
 // the case is meant to fly without the inverse (simulate.py switches it off).
+//
+// Landing modes (scenario landing.mode, or ClosedLoopConfig::landing_mode):
+// flight_test flies the shaped flight plan of vtvl/mission.hpp under the
+// mission manager (take-off from the pad, terminal descent, touchdown
+// detected from the sensors, idle, engine cut; the NMPC is not stepped after
+// touchdown) on the plant with its ground contact; paper_compat flies Table
+// 3's linear reference with the engines on to the end and no ground model
+// (the vehicle hovers at z = 0), as the paper computes eqs. 18-20.
 #pragma once
+#include <cmath>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -48,6 +57,7 @@ struct ClosedLoopConfig {
   PlantConfig plant;                // the plant in force (make_plant_config + Monte Carlo draws)
   bool draw_cg_offset = true;       // draw a CG offset within the scenario's bounds from the seed
   bool draw_landing_pad_height = true;  // draw the landing surface height within the scenario's bound
+  std::string landing_mode;         // "" = the scenario's landing.mode; "flight_test" | "paper_compat"
   double compute_delay_s = 0.01;    // fixed delay from a controller instant to its command [s]
   bool measured_delay = false;      // apply the measured solve time instead (non-deterministic)
   double record_dt_s = 0.01;        // trajectory sample interval [s]
@@ -85,6 +95,28 @@ struct ClosedLoopMetrics {
   double t_end_s = 0;                  // where the run ended [s]
   Vec3 cg_offset_m = Vec3::Zero();     // the plant's CG offset in this run [m]
   double landing_pad_height_m = 0;     // the landing surface above the take-off pad in this run [m]
+  // Flight-test mode (NaN / false / -1 where not reached; all 0 in paper_compat):
+  std::string landing_mode;            // "flight_test" | "paper_compat"
+  bool touched_down = false;           // a first contact after lift-off happened
+  double touchdown_time_s = NAN;       // first contact after lift-off [s]
+  double touchdown_error_xy_m = NAN;   // eq. 18 at first contact: CG xy against the target [m]
+  double touchdown_n_m = NAN;          // CG north at first contact [m]
+  double touchdown_e_m = NAN;          // CG east at first contact [m]
+  double rest_error_xy_m = NAN;        // eq. 18 at t_end, after settling [m]
+  double touchdown_v_down_m_s = NAN;   // down speed at first contact [m/s]
+  double touchdown_v_horizontal_m_s = NAN;  // horizontal speed at first contact [m/s]
+  double touchdown_tilt_deg = NAN;     // tilt at first contact [deg]
+  double touchdown_body_rate_deg_s = NAN;   // |omega| at first contact [deg/s]
+  double detection_delay_s = NAN;      // the mission's touchdown detection after first contact [s]
+  double max_body_rate_after_cut_deg_s = NAN;  // largest |omega| after the engines were cut [deg/s]
+  bool tipped = false;                 // tilt above the stability limit after contact, or a foot unloaded > 1 s after the cut
+  double takeoff_excursion_xy_m = 0;   // largest horizontal distance from the plan in the first 5 s [m]
+  double fuel_to_touchdown_kg = NAN;   // fuel burnt to first contact [kg]
+  double fuel_to_engines_off_kg = NAN; // fuel burnt to the cut [kg]
+  double fuel_excess_over_hover_kg = NAN;  // fuel to the cut minus the hover burn over the same time [kg]
+  double engines_off_time_s = NAN;     // when the engines were cut [s]
+  std::string final_phase;             // the mission's phase at t_end
+  std::string abort_reason;            // why the mission aborted, if it did
 };
 
 struct ClosedLoopResult {
@@ -98,6 +130,9 @@ struct ClosedLoopResult {
   std::vector<double> command_times_s;  // instants the applied command changed [s] (keep_sensors)
   std::vector<Input> commands;          // the command applied from each of those instants (keep_sensors)
   std::vector<Input> controller_commands;  // the controller's own command at each step, before the backlash inverse (keep_sensors)
+  std::vector<double> engine_on_times_s;   // instants the engine switch changed, with its new state (keep_sensors)
+  std::vector<bool> engine_on_states;
+  std::vector<std::pair<double, std::string>> mission_events;  // (time, phase entered)
 };
 
 // Runs one flight of the scenario with this seed (noise, turbulence, CG draw).

@@ -67,12 +67,31 @@ struct ActuatorCompensation {
   double dead_zone_rad = 0.05 * kPi / 180;  // [rad]
 };
 
+// The controller file's "mission" block: the flight software's thresholds.
+struct MissionParams {
+  double liftoff_altimeter_m = 0.05;          // lift-off: altimeter above this [m]
+  double takeoff_hover_height_m = 1.0;        // the plan climbs vertically to this height first [m] (0: none)
+  double takeoff_hover_s = 3.0;               // and hovers there this long before the first waypoint [s]
+  double terminal_descent_height_m = 0.6;     // the descent profile's blend height above the target [m]
+  double max_depth_below_target_m = 0.3;      // the descent continues this far below the target; the NMPC's soft floor [m]
+  int touchdown_leg_switches_min = 1;         // closed switches that mean contact [-]
+  double touchdown_altimeter_max_m = 0.08;    // altimeter at or below this means contact [m]
+  double touchdown_debounce_s = 0.03;         // conditions held this long [s]
+  double idle_time_s = 0.5;                   // idle before the engines are cut [s]
+  double abort_tilt_rad = deg2rad(25);        // abort above this estimated tilt [rad]
+  double abort_body_rate_rad_s = deg2rad(60); // abort above this estimated body rate [rad/s]
+  double abort_position_error_m = 2.0;        // abort beyond this estimated error from the plan [m]
+  std::string abort_action = "land_here";     // "land_here" | "hold" | "cut"
+  double abort_cut_below_height_m = 0.3;      // "cut": cut at once below this altimeter reading [m]
+};
+
 struct ControllerParams {
   std::string name;
   NmpcConfig nmpc;
   EkfConfig ekf;
   ActuatorCompensation compensation;
   std::optional<PidGains> pid_gains;  // null in the paper's file
+  MissionParams mission;              // the flight software's thresholds (vtvl/mission.hpp)
 };
 
 ControllerParams load_controller_file(const std::string& path);

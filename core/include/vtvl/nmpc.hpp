@@ -268,6 +268,8 @@ class Nmpc {
   // The current gimbal-side play position p_0 per axis (prediction_backlash;
   // the EKF's play estimate). Zero after setup; ignored without the backlash.
   void set_play(const Vec3& play_rad);
+  // Replaces the reference step(t, ...) previews (a replanned flight plan).
+  void set_reference(const Reference& reference);
 
   const NmpcDims& dims() const;
   const NmpcSettings& settings() const;

@@ -27,6 +27,8 @@ class PidFf {
   void reset();
   // The command at t for the estimated state x and mass.
   Input step(double t_s, const State& x, double mass_kg);
+  // Replaces the reference (a replanned flight plan).
+  void set_reference(const Reference& reference) { reference_ = reference; }
 
  private:
   VehicleModel model_;

@@ -134,7 +134,8 @@ struct SensorSample {
   double v[7] = {0, 0, 0, 0, 0, 0, 0};  // imu: gyro xyz [rad/s], accel xyz [m/s^2]; attitude: qw..qz;
                                         // position: pos ned [m], vel ned [m/s]; encoder: gimbal xyz [rad];
                                         // load_cell: thrust of engine 0 [N];
-                                        // altimeter: height above ground [m], valid (1) or out of range (0);
+                                        // altimeter: height above ground [m], valid (1), below its shortest
+                                        //   range (-1) or beyond its longest / no ground in view (0);
                                         // leg_contact: any switch closed (0/1), bit mask of closed switches
 };
 
@@ -142,18 +143,18 @@ struct SensorSample {
 struct PlantTruth {
   double t_s = 0;
   Vec4 q_body_to_ned{1, 0, 0, 0};   // [-]
-  Vec3 omega_body_rad_s;            // relative to the local NED frame [rad/s]
-  Vec3 position_ned_m;              // CG relative to the start [m]
-  Vec3 velocity_ned_m_s;            // relative to the Earth [m/s]
-  Vec3 gimbal_rad;                  // gimbal side of the backlash [rad]
-  Vec3 gimbal_rate_rad_s;           // [rad/s]
-  Vec3 thrust_axis_rad;             // after mount compliance [rad]
+  Vec3 omega_body_rad_s = Vec3::Zero();            // relative to the local NED frame [rad/s]
+  Vec3 position_ned_m = Vec3::Zero();              // CG relative to the start [m]
+  Vec3 velocity_ned_m_s = Vec3::Zero();            // relative to the Earth [m/s]
+  Vec3 gimbal_rad = Vec3::Zero();                  // gimbal side of the backlash [rad]
+  Vec3 gimbal_rate_rad_s = Vec3::Zero();           // [rad/s]
+  Vec3 thrust_axis_rad = Vec3::Zero();             // after mount compliance [rad]
   double throttle_state = 0;        // xi [-]
   double throttle_state_rate = 0;   // [1/s]
   double thrust_total_N = 0;        // all engines [N]
   double fuel_kg = 0;               // [kg]
-  Vec3 wind_ned_m_s;                // wind at the vehicle [m/s]
-  Vec3 specific_force_body_m_s2;    // non-gravitational acceleration, body [m/s^2]
+  Vec3 wind_ned_m_s = Vec3::Zero();                // wind at the vehicle [m/s]
+  Vec3 specific_force_body_m_s2 = Vec3::Zero();    // non-gravitational acceleration, body [m/s^2]
   double height_m = 0;              // of the lowest foot above ground [m]
   bool on_ground = false;           // any foot in contact
   bool engine_on = true;            // the engine switch in force
@@ -168,6 +169,8 @@ struct ContactRecord {
   double touchdown_vertical_speed_m_s = 0;  // largest down speed at a touchdown [m/s]
   double max_tilt_on_ground_rad = 0;     // largest tilt while in contact [rad]
   bool tipped_over = false;              // tilt on the ground beyond the feet's tip angle
+  bool has_first_touchdown = false;      // first_touchdown holds the first contact after lift-off
+  PlantTruth first_touchdown;            // the truth at that contact (sensor-rate resolution)
 };
 
 class Plant {

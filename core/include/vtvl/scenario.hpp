@@ -79,9 +79,13 @@ struct Disturbances {
   double landing_pad_height_bound_m = 0.05;  // landing surface height drawn within +-this of nominal [m]
 };
 
-// The test flight's landing site.
+// The test flight: its landing mode, the limits of its flight plan, the landing site.
 struct LandingParams {
-  double pad_height_m = 0;  // nominal landing surface height above the take-off pad [m]
+  std::string mode = "flight_test";         // "flight_test" | "paper_compat" (docs/paper-notes.md, Landing)
+  double terminal_descent_speed_m_s = 0.3;  // touchdown speed of the terminal descent [m/s]
+  double max_speed_m_s = 1.0;               // flight plan speed limit (reference.flight_test) [m/s]
+  double max_acceleration_m_s2 = 0.5;       // flight plan acceleration limit [m/s^2]
+  double pad_height_m = 0;                  // nominal landing surface height above the take-off pad [m]
 };
 
 struct StabilityThresholds {

@@ -387,6 +387,11 @@ void Nmpc::set_disturbance(const Vec3& force_ned_N, const Vec3& moment_body_Nm) 
 
 void Nmpc::set_play(const Vec3& play_rad) { impl_->p0 = play_rad; }
 
+void Nmpc::set_reference(const Reference& reference) {
+  impl_->reference = reference;
+  impl_->has_reference = true;
+}
+
 void Nmpc::reset() {
   impl_->plan_valid = false;
   impl_->prepared = false;

@@ -2,6 +2,7 @@
 #include <algorithm>
 #include "io/json_reader.hpp"
 #include "vtvl/controller.hpp"
+#include "vtvl/vehicle.hpp"
 
 namespace vtvl {
 
@@ -124,6 +125,27 @@ ControllerParams parse_controller_json(const std::string& json_text, const std::
       c.pid_gains = k;
     }
     p.finish();
+  }
+
+  {
+    JsonReader m = root.object("mission");
+    MissionParams& mp = c.mission;
+    m.ignore("notes");
+    mp.liftoff_altimeter_m = m.number("liftoff_altimeter_m", Range::closed(0, 10));
+    mp.takeoff_hover_height_m = m.number("takeoff_hover_height_m", Range::closed(0, 100));
+    mp.takeoff_hover_s = m.number("takeoff_hover_s", Range::closed(0, 600));
+    mp.terminal_descent_height_m = m.number("terminal_descent_height_m", Range{0, 100, true, false});
+    mp.max_depth_below_target_m = m.number("max_depth_below_target_m", Range::closed(0, 10));
+    mp.touchdown_leg_switches_min = m.integer("touchdown_leg_switches_min", 1, kMaxFeet);
+    mp.touchdown_altimeter_max_m = m.number("touchdown_altimeter_max_m", Range::closed(0, 10));
+    mp.touchdown_debounce_s = m.number("touchdown_debounce_s", Range::closed(0, 5));
+    mp.idle_time_s = m.number("idle_time_s", Range::closed(0, 60));
+    mp.abort_tilt_rad = deg2rad(m.number("abort_tilt_deg", Range{0, 180, true, false}));
+    mp.abort_body_rate_rad_s = deg2rad(m.number("abort_body_rate_deg_s", Range::positive()));
+    mp.abort_position_error_m = m.number("abort_position_error_m", Range::positive());
+    mp.abort_action = m.one_of("abort_action", {"land_here", "hold", "cut"});
+    mp.abort_cut_below_height_m = m.number("abort_cut_below_height_m", Range::closed(0, 100));
+    m.finish();
   }
 
   root.finish();

@@ -1,4 +1,5 @@
 // Loader of the scenario file (vtvl.scenario/1), and the Table 3 reference.
+#include <algorithm>
 #include <cmath>
 
 #include "io/json_reader.hpp"
@@ -12,24 +13,24 @@ using io::Range;
 Vec3 Reference::position(double t) const {
   if (waypoints.empty()) return Vec3::Zero();
   if (t <= waypoints.front().t_s) return waypoints.front().position_ned_m;
-  for (size_t k = 1; k < waypoints.size(); ++k) {
-    const Waypoint& a = waypoints[k - 1];
-    const Waypoint& b = waypoints[k];
-    if (t <= b.t_s) {
-      const double s = (t - a.t_s) / (b.t_s - a.t_s);
-      return a.position_ned_m + s * (b.position_ned_m - a.position_ned_m);
-    }
-  }
-  return waypoints.back().position_ned_m;  // held after the last waypoint
+  // The first waypoint at or after t (binary search: plans have thousands).
+  const auto it = std::lower_bound(waypoints.begin(), waypoints.end(), t,
+                                   [](const Waypoint& w, double x) { return w.t_s < x; });
+  if (it == waypoints.end()) return waypoints.back().position_ned_m;  // held after the last waypoint
+  const Waypoint& b = *it;
+  const Waypoint& a = *(it - 1);
+  const double s = (t - a.t_s) / (b.t_s - a.t_s);
+  return a.position_ned_m + s * (b.position_ned_m - a.position_ned_m);
 }
 
 Vec3 Reference::velocity(double t) const {
-  for (size_t k = 1; k < waypoints.size(); ++k) {
-    const Waypoint& a = waypoints[k - 1];
-    const Waypoint& b = waypoints[k];
-    if (t >= a.t_s && t < b.t_s) return (b.position_ned_m - a.position_ned_m) / (b.t_s - a.t_s);
-  }
-  return Vec3::Zero();
+  if (waypoints.size() < 2 || t < waypoints.front().t_s) return Vec3::Zero();
+  const auto it = std::upper_bound(waypoints.begin(), waypoints.end(), t,
+                                   [](double x, const Waypoint& w) { return x < w.t_s; });
+  if (it == waypoints.end()) return Vec3::Zero();
+  const Waypoint& b = *it;
+  const Waypoint& a = *(it - 1);
+  return (b.position_ned_m - a.position_ned_m) / (b.t_s - a.t_s);
 }
 
 ScenarioParams parse_scenario_json(const std::string& json_text, const std::string& file_label) {
@@ -55,6 +56,10 @@ ScenarioParams parse_scenario_json(const std::string& json_text, const std::stri
       w.finish();
       s.reference.waypoints.push_back(wp);
     }
+    JsonReader ft = r.object("flight_test");
+    s.landing.max_speed_m_s = ft.number("max_speed_m_s", Range{0, 50, true, false});
+    s.landing.max_acceleration_m_s2 = ft.number("max_acceleration_m_s2", Range{0, 50, true, false});
+    ft.finish();
     r.finish();
   }
 
@@ -188,7 +193,10 @@ ScenarioParams parse_scenario_json(const std::string& json_text, const std::stri
 
   {
     JsonReader r = root.object("landing");
-    r.ignore("engine_cutoff");
+    s.landing.mode = r.one_of("mode", {"flight_test", "paper_compat"});
+    s.landing.terminal_descent_speed_m_s = r.number("terminal_descent_speed_m_s", Range{0, 5, true, false});
+    if (s.landing.terminal_descent_speed_m_s > s.landing.max_speed_m_s)
+      r.fail("terminal_descent_speed_m_s", "must not exceed reference.flight_test.max_speed_m_s");
     s.landing.pad_height_m = r.number("pad_height_m", Range::closed(-10, 10));
     s.stability.touchdown_max_vertical_speed_m_s = r.number("touchdown_max_vertical_speed_m_s", Range::positive());
     r.finish();

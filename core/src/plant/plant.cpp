@@ -524,6 +524,10 @@ IntegratorStatus Plant::step(double t_end, const PlantCommand& c, std::vector<Se
       }
       if (tr.on_ground && !m.was_on_ground && contact_.airborne_once) {
         ++contact_.touchdowns;
+        if (!contact_.has_first_touchdown) {
+          contact_.has_first_touchdown = true;
+          contact_.first_touchdown = tr;
+        }
         contact_.touchdown_vertical_speed_m_s = std::max(contact_.touchdown_vertical_speed_m_s, tr.velocity_ned_m_s(2));
       }
       m.was_on_ground = tr.on_ground;
@@ -606,8 +610,10 @@ IntegratorStatus Plant::step(double t_end, const PlantCommand& c, std::vector<Se
           valid = range >= sp.altimeter_range_min_m && range <= sp.altimeter_range_max_m;
         }
         const double noise_alt = noise ? sp.altimeter_noise_m * m.rng_alt.next() : 0.0;
-        a.v[0] = valid ? range + noise_alt - m.altimeter_zero_m : sp.altimeter_range_max_m - m.altimeter_zero_m;
-        a.v[1] = valid ? 1.0 : 0.0;
+        // Out of range: the reading at the nearer range limit, flagged -1 (too close) or 0 (too far / no ground).
+        a.v[0] = (valid ? range + noise_alt : std::clamp(range, sp.altimeter_range_min_m, sp.altimeter_range_max_m)) -
+                 m.altimeter_zero_m;
+        a.v[1] = valid ? 1.0 : (beam(2) > 1e-3 && range < sp.altimeter_range_min_m ? -1.0 : 0.0);
         out.push_back(a);
         m.next_alt = static_cast<double>(++m.n_alt + 1) * m.dt_alt;
       }

@@ -10,6 +10,7 @@
 #include <thread>
 
 #include "vtvl/errors.hpp"
+#include "vtvl/mission.hpp"
 #include "vtvl/nmpc.hpp"
 #include "vtvl/pid_ff.hpp"
 #include "control/nmpc_play.hpp"
@@ -62,7 +63,8 @@ const std::vector<std::string>& trajectory_columns() {
       "gimbal_z_rad", "thrust_axis_x_rad", "thrust_axis_y_rad", "thrust_axis_z_rad", "thrust_N", "fuel_kg",
       "ref_n_m", "ref_e_m", "ref_d_m", "cmd_gimbal_x_rad", "cmd_gimbal_y_rad", "cmd_gimbal_z_rad", "cmd_throttle",
       "est_pos_n_m", "est_pos_e_m", "est_pos_d_m", "est_vel_n_m_s", "est_vel_e_m_s", "est_vel_d_m_s",
-      "wind_n_m_s", "wind_e_m_s", "wind_d_m_s", "tilt_deg", "on_ground", "controller_mass_kg"};
+      "wind_n_m_s", "wind_e_m_s", "wind_d_m_s", "tilt_deg", "on_ground", "controller_mass_kg", "plan_n_m",
+      "plan_e_m", "plan_d_m", "phase", "engine_on"};
   return c;
 }
 
@@ -92,7 +94,12 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
     throw InputError("", "controller", "must be \"nmpc\" or \"pid\", got \"" + config.controller + "\"");
   if (config.estimator != "ekf" && config.estimator != "truth")
     throw InputError("", "estimator", "must be \"ekf\" or \"truth\", got \"" + config.estimator + "\"");
+  if (!config.landing_mode.empty() && config.landing_mode != "flight_test" && config.landing_mode != "paper_compat")
+    throw InputError("", "landing_mode", "must be \"flight_test\" or \"paper_compat\", got \"" + config.landing_mode + "\"");
+  const std::string mode = config.landing_mode.empty() ? scenario.landing.mode : config.landing_mode;
+  const bool flight_test = mode == "flight_test";
   PlantConfig pc = config.plant;
+  if (!flight_test) pc.ground = false;  // paper_compat: no ground model, the vehicle hovers at z = 0
   if (config.draw_cg_offset) pc.cg_offset_m += draw_cg_offset(scenario.disturbances.cg_offset_bounds_m, seed);
   pc.landing_surface_height_m = scenario.landing.pad_height_m;
   if (config.draw_landing_pad_height)
@@ -106,10 +113,33 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
   ClosedLoopMetrics& M = res.metrics;
   M.cg_offset_m = pc.cg_offset_m;
   M.landing_pad_height_m = pc.landing_surface_height_m;
+  M.landing_mode = mode;
 
   const double Ts = 1.0 / scenario.simulation.controller_rate_hz;
   const double T_end = scenario.duration_s;
   const VehicleModel model(vehicle, kStandardGravity, false);
+
+  // Flight-test mode: the flight plan and the mission manager; the
+  // controllers track the plan (as a dense piecewise-linear reference).
+  std::unique_ptr<FlightPlan> plan;
+  std::unique_ptr<MissionManager> mission;
+  Reference plan_ref;
+  auto plan_reference = [&]() {
+    Reference r;
+    for (int k = 0; k * 0.05 <= T_end + 2.0; ++k) r.waypoints.push_back({k * 0.05, plan->position(k * 0.05)});
+    return r;
+  };
+  if (flight_test) {
+    const FlightPlanLimits lim{scenario.landing.max_speed_m_s, scenario.landing.max_acceleration_m_s2,
+                               scenario.landing.terminal_descent_speed_m_s};
+    plan = std::make_unique<FlightPlan>(scenario.reference, lim, controller.mission.terminal_descent_height_m,
+                                        controller.mission.max_depth_below_target_m, T_end,
+                                        controller.mission.takeoff_hover_height_m, controller.mission.takeoff_hover_s);
+    mission = std::make_unique<MissionManager>(controller.mission, vehicle.sensors);
+    plan_ref = plan_reference();
+  }
+  const Reference& ctrl_ref = flight_test ? plan_ref : scenario.reference;
+  auto tracked = [&](double t) { return flight_test ? plan->position(t) : scenario.reference.position(t); };
 
   // Controller.
   std::unique_ptr<Nmpc> nmpc;
@@ -130,11 +160,13 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
       if (config.nmpc_prediction_backlash_smoothing > 0)
         s.prediction_backlash_smoothing = config.nmpc_prediction_backlash_smoothing;
     }
+    // The soft floor follows the plan's descent below the target while contact is awaited.
+    if (flight_test) s.position_down_max_m = std::max(s.position_down_max_m, plan->target()(2) + controller.mission.max_depth_below_target_m);
     nmpc = std::make_unique<Nmpc>();
-    nmpc->setup(vehicle, s, &scenario.reference);
+    nmpc->setup(vehicle, s, &ctrl_ref);
   } else {
     pid = std::make_unique<PidFf>(vehicle, controller.pid_gains ? *controller.pid_gains : default_pid_gains(),
-                                  controller.nmpc, scenario.reference, Ts);
+                                  controller.nmpc, ctrl_ref, Ts);
   }
   std::unique_ptr<VehicleModel> obs_model;
   std::unique_ptr<DisturbanceObserver> observer;
@@ -198,6 +230,7 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
   State x_est = x0;
   auto record = [&](const PlantTruth& t, double ctrl_mass) {
     const Vec3 ref = scenario.reference.position(t.t_s);
+    const Vec3 pl = tracked(t.t_s);
     const double tilt = rad2deg(tilt_from_vertical(t.q_body_to_ned));
     const double row[] = {t.t_s, t.position_ned_m(0), t.position_ned_m(1), t.position_ned_m(2), t.velocity_ned_m_s(0),
                           t.velocity_ned_m_s(1), t.velocity_ned_m_s(2), t.q_body_to_ned(0), t.q_body_to_ned(1),
@@ -206,17 +239,52 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
                           t.thrust_axis_rad(1), t.thrust_axis_rad(2), t.thrust_total_N, t.fuel_kg, ref(0), ref(1), ref(2),
                           u_applied(0), u_applied(1), u_applied(2), u_applied(3), x_est(ix::pos), x_est(ix::pos + 1),
                           x_est(ix::pos + 2), x_est(ix::vel), x_est(ix::vel + 1), x_est(ix::vel + 2), t.wind_ned_m_s(0),
-                          t.wind_ned_m_s(1), t.wind_ned_m_s(2), tilt, t.on_ground ? 1.0 : 0.0, ctrl_mass};
+                          t.wind_ned_m_s(1), t.wind_ned_m_s(2), tilt, t.on_ground ? 1.0 : 0.0, ctrl_mass, pl(0), pl(1),
+                          pl(2), mission ? static_cast<double>(static_cast<int>(mission->phase())) : -1.0,
+                          t.engine_on ? 1.0 : 0.0};
     res.trajectory.insert(res.trajectory.end(), std::begin(row), std::end(row));
   };
   // Metrics accumulate at the record rate (eq. 20 by the trapezoidal rule).
   double prev_err2 = 0;
+  // Flight-test bookkeeping: hover burn, the cut, unloaded feet, rates after the cut.
+  const double n_feet = static_cast<double>(vehicle.landing_gear.feet_body_m.size());
+  double hover_fuel = 0, unloaded_since = -1, max_rate_after_cut = 0;
+  bool cut_seen = false;
+  double fuel_at_cut = NAN, t_cut = NAN;
+  const double g_site = gravity_ecef(plant.frame().origin_ecef_m).norm();
   auto observe = [&](const PlantTruth& t, double ctrl_mass) {
     const Vec3 ref = scenario.reference.position(t.t_s);
-    const double err = (t.position_ned_m - ref).norm();
-    if (last_rec_t >= 0) rms_acc += 0.5 * (prev_err2 + err * err) * (t.t_s - last_rec_t);
-    prev_err2 = err * err;
+    const double err_paper = (t.position_ned_m - ref).norm();  // eq. 20 against Table 3
+    const double err = (t.position_ned_m - tracked(t.t_s)).norm();
+    const double dt_rec = last_rec_t >= 0 ? t.t_s - last_rec_t : 0.0;
+    if (last_rec_t >= 0) rms_acc += 0.5 * (prev_err2 + err_paper * err_paper) * dt_rec;
+    prev_err2 = err_paper * err_paper;
     last_rec_t = t.t_s;
+    if (mission) {
+      if (t.engine_on) {
+        // hover burn at the true mass: n idle + per-thrust x weight
+        const MassProperties mpt = model.mass_properties(std::max(0.0, t.fuel_kg));
+        hover_fuel += dt_rec * (n_eng * vehicle.fuel_idle_kg_s + vehicle.fuel_per_thrust_kg_per_N_s * mpt.mass_kg * g_site);
+      } else {
+        if (!cut_seen) {
+          cut_seen = true;
+          fuel_at_cut = vehicle.fuel_initial_kg - t.fuel_kg;
+          t_cut = t.t_s;
+        }
+        max_rate_after_cut = std::max(max_rate_after_cut, rad2deg(t.omega_body_rad_s.norm()));
+        bool unloaded = false;
+        for (int k = 0; k < static_cast<int>(n_feet); ++k) unloaded = unloaded || t.foot_normal_N[k] <= 0.0;
+        if (unloaded) {
+          if (unloaded_since < 0) unloaded_since = t.t_s;
+          if (t.t_s - unloaded_since > 1.0) M.tipped = true;
+        } else {
+          unloaded_since = -1;
+        }
+      }
+      if (plant.contact().has_first_touchdown && tilt_from_vertical(t.q_body_to_ned) > S.max_tilt_rad) M.tipped = true;
+      if (t.t_s <= 5.0 + 1e-9)
+        M.takeoff_excursion_xy_m = std::max(M.takeoff_excursion_xy_m, (t.position_ned_m - tracked(t.t_s)).head<2>().norm());
+    }
     const double tilt = tilt_from_vertical(t.q_body_to_ned);
     M.max_tilt_deg = std::max(M.max_tilt_deg, rad2deg(tilt));
     M.max_body_rate_deg_s = std::max(M.max_body_rate_deg_s, rad2deg(t.omega_body_rad_s.norm()));
@@ -232,14 +300,37 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
 
   const int n_steps = static_cast<int>(std::llround(T_end / Ts));
   bool aborted = false;
+  if (mission) mission->start(0.0);
+  size_t mission_seen = 0;  // samples the mission manager has read
+  bool engine_on = true;
+  if (config.keep_sensors) {
+    res.engine_on_times_s.push_back(0.0);
+    res.engine_on_states.push_back(true);
+  }
+  // What the mission makes of a command: idle throttle from touchdown on.
+  auto mission_command = [&](Input u) {
+    if (mission && mission->throttle_idle()) u(iu::throttle) = 0.0;
+    return u;
+  };
   for (int k = 0; k < n_steps && !aborted; ++k) {
     const double t_k = k * Ts;
     // Estimator update with everything sampled since the last instant.
     est->update(t_k, u_before_switch, t_last_switch, u_applied, samples);
     if (config.keep_sensors) res.sensors.insert(res.sensors.end(), samples.begin(), samples.end());
     samples.clear();
+    mission_seen = 0;
     const State x_prev_est = x_est;
     x_est = est->state();
+    if (mission) {
+      const MissionPhase before = mission->phase();
+      mission->on_control_instant(t_k, x_est, *plan);
+      if (mission->phase() == MissionPhase::abort && before != MissionPhase::abort) {
+        plan_ref = plan_reference();  // replanned: the controllers follow
+        if (nmpc) nmpc->set_reference(plan_ref);
+        if (pid) pid->set_reference(plan_ref);
+      }
+    }
+    const bool active = !mission || mission->controller_active();
     const double mass = model.mass_properties(fuel_believed).mass_kg;
     if (observer && k > 0) {
       // The observer's model has no backlash: it sees the gimbal-side commands (before the inverse).
@@ -250,7 +341,11 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
     Vec3 play_est = Vec3::Zero();
     const auto t0 = std::chrono::steady_clock::now();
     Input u_new;
-    if (nmpc) {
+    if (!active) {
+      // After touchdown: the gimbal centres, the throttle idles (mission_command).
+      u_new = u_ctrl_prev;
+      u_new.head<3>() = scenario.initial_state.gimbal_rad;
+    } else if (nmpc) {
       if (config.nmpc_prediction_backlash) {
         play_est = est->play_rad();
         nmpc->set_play(play_est);
@@ -294,19 +389,30 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
     while (t < t_next - 1e-12) {
       double t_to = std::min(t_next, std::floor((t + 1e-9) / config.record_dt_s + 1) * config.record_dt_s);
       if (t < t_switch - 1e-12 && t_to > t_switch) t_to = t_switch;
-      const Input& u = t < t_switch - 1e-12 ? u_applied : u_pending;
+      const Input u = mission_command(t < t_switch - 1e-12 ? u_applied : u_pending);
       const double t_prev = plant.time_s();
-      const IntegratorStatus st = plant.step(t_to, u, samples);
-      fuel_believed -= believed_flow(u) * (plant.time_s() - t_prev);
+      const IntegratorStatus st = plant.step(t_to, PlantCommand{u, engine_on}, samples);
+      if (engine_on) fuel_believed -= believed_flow(u) * (plant.time_s() - t_prev);
+      if (mission) {
+        mission->on_samples(samples, mission_seen);
+        mission_seen = samples.size();
+        if (mission->engine_on() != engine_on) {
+          engine_on = mission->engine_on();
+          if (config.keep_sensors) {
+            res.engine_on_times_s.push_back(plant.time_s());
+            res.engine_on_states.push_back(engine_on);
+          }
+        }
+      }
       if (st != IntegratorStatus::ok) {
         fail(std::string("plant integration failed: ") + to_string(st), t);
         aborted = true;
         break;
       }
       t = plant.time_s();
-      if (t >= t_switch - 1e-12 && config.keep_sensors && (res.commands.empty() || res.commands.back() != u_pending)) {
-        res.command_times_s.push_back(t_switch);
-        res.commands.push_back(u_pending);
+      if (t >= t_switch - 1e-12 && config.keep_sensors && (res.commands.empty() || res.commands.back() != mission_command(u_pending))) {
+        res.command_times_s.push_back(std::max(t_switch, t_prev));
+        res.commands.push_back(mission_command(u_pending));
       }
       if (t >= t_switch - 1e-12) u_applied = u_pending;
       const double rec_pos = t / config.record_dt_s;
@@ -314,7 +420,7 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
         const PlantTruth tr = plant.truth();
         observe(tr, model.mass_properties(fuel_believed).mass_kg);
         if (!std::isfinite(tr.position_ned_m.norm()) ||
-            (tr.position_ned_m - scenario.reference.position(t)).norm() > config.abort_position_error_m) {
+            (tr.position_ned_m - tracked(t)).norm() > config.abort_position_error_m) {
           fail("diverged", t);
           aborted = true;
           break;
@@ -333,6 +439,35 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
   M.fuel_used_fraction = vehicle.fuel_initial_kg > 0 ? M.fuel_used_kg / vehicle.fuel_initial_kg : 0;
   M.rms_position_error_m = end.t_s > 0 ? std::sqrt(rms_acc / end.t_s) : 0;
   M.touchdown_speed_m_s = plant.contact().touchdown_vertical_speed_m_s;
+  if (mission) {
+    const ContactRecord& c = plant.contact();
+    const Vec3 target = plan->target();
+    M.rest_error_xy_m = (end.position_ned_m.head<2>() - target.head<2>()).norm();
+    M.landing_error_xy_m = M.rest_error_xy_m;  // eq. 18 at t_end: the vehicle at rest on the pad
+    if (c.has_first_touchdown) {
+      const PlantTruth& td = c.first_touchdown;
+      M.touched_down = true;
+      M.touchdown_time_s = td.t_s;
+      M.touchdown_n_m = td.position_ned_m(0);
+      M.touchdown_e_m = td.position_ned_m(1);
+      M.touchdown_error_xy_m = (td.position_ned_m.head<2>() - target.head<2>()).norm();
+      M.touchdown_v_down_m_s = td.velocity_ned_m_s(2);
+      M.touchdown_v_horizontal_m_s = td.velocity_ned_m_s.head<2>().norm();
+      M.touchdown_tilt_deg = rad2deg(tilt_from_vertical(td.q_body_to_ned));
+      M.touchdown_body_rate_deg_s = rad2deg(td.omega_body_rad_s.norm());
+      M.fuel_to_touchdown_kg = vehicle.fuel_initial_kg - td.fuel_kg;
+      if (mission->touchdown_detected_s() >= 0) M.detection_delay_s = mission->touchdown_detected_s() - td.t_s;
+    }
+    if (cut_seen) {
+      M.engines_off_time_s = t_cut;
+      M.fuel_to_engines_off_kg = fuel_at_cut;
+      M.fuel_excess_over_hover_kg = fuel_at_cut - hover_fuel;
+      M.max_body_rate_after_cut_deg_s = max_rate_after_cut;
+    }
+    M.final_phase = to_string(mission->phase());
+    M.abort_reason = mission->abort_reason();
+    for (const auto& e : mission->events()) res.mission_events.emplace_back(e.first, to_string(e.second));
+  }
   M.final_vertical_speed_m_s = end.velocity_ned_m_s(2);
   if (M.touchdown_speed_m_s > S.touchdown_max_vertical_speed_m_s) fail("touchdown too fast", end.t_s);
   if (plant.contact().tipped_over) fail("tipped over on the ground", end.t_s);
