@@ -4,12 +4,12 @@
 PID+FF baseline) stack in the C++ core, one flight per seed, on C++ threads.
 Each seed draws sensor noise, turbulence and a CG offset within the
 scenario's bounds; the same seeds serve every configuration (common random
-numbers), so configurations are compared flight for flight.
+numbers), so configurations are compared flight for flight. `summarize`
+gives each metric's mean with the interval `vtvl.stats` assigns it.
 """
 from __future__ import annotations
 
 import json
-import math
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,11 +19,19 @@ import pandas as pd
 
 from vtvl import _core
 from vtvl.files import PathOrDict, default_path, read_json_source
+from vtvl.stats import count_summary, format_interval, metric_summary, t_quantile_975  # noqa: F401
 
 HEADLINE = ["landing_error_xy_m", "fuel_used_kg", "rms_position_error_m"]
+# the flight-test landing's metrics (issue 15); a core that does not report them yet leaves them out
+LANDING_METRICS = ["touchdown_time_s", "touchdown_error_xy_m", "rest_error_xy_m", "touchdown_v_down_m_s",
+                   "touchdown_v_horizontal_m_s", "touchdown_tilt_deg", "touchdown_body_rate_deg_s",
+                   "detection_delay_s", "max_body_rate_after_cut_deg_s", "takeoff_excursion_xy_m",
+                   "fuel_to_touchdown_kg", "fuel_to_engines_off_kg", "fuel_excess_over_hover_kg",
+                   "touchdown_n_m", "touchdown_e_m"]
 SUMMARY_METRICS = HEADLINE + ["fuel_used_fraction", "max_tilt_deg", "peak_gimbal_x_deg", "peak_gimbal_y_deg",
                               "peak_gimbal_z_deg", "touchdown_speed_m_s", "qp_iterations_median",
-                              "qp_iterations_p99", "solve_time_median_s", "solve_time_p99_s", "min_fuel_kg"]
+                              "qp_iterations_p99", "solve_time_median_s", "solve_time_p99_s",
+                              "min_fuel_kg"] + LANDING_METRICS
 
 
 @dataclass
@@ -45,28 +53,22 @@ class ScenarioRun:
         return summarize(self.metrics)
 
 
-def t_quantile_975(dof: int) -> float:
-    """Two-sided 95 % Student-t quantile (scipy when present, else a table)."""
-    try:
-        from scipy.stats import t
-        return float(t.ppf(0.975, dof))
-    except ImportError:  # pragma: no cover
-        table = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 9: 2.262, 19: 2.093}
-        return table.get(dof, 1.96)
-
-
 def summarize(df: pd.DataFrame) -> dict:
-    """Mean, standard deviation and 95 % confidence interval of each metric."""
-    out = {"runs": int(len(df)), "stable_runs": int(df["stable"].sum()) if len(df) else 0}
+    """Per metric of SUMMARY_METRICS present in df: mean, std, seeds used and the 95 % interval.
+
+    The interval follows `vtvl.stats` (bootstrap percentile for non-negative metrics, Student t for signed
+    ones, None with `interval` = "too few seeds for an interval" below 5 seeds). `runs`, `stable_runs`
+    and, when reported, `tipped_runs` count seeds; `landing_mode` lists the modes the flights report.
+    """
     n = len(df)
+    out = {"runs": int(n), "stable_runs": int(df["stable"].sum()) if n and "stable" in df else 0}
+    if "tipped" in df:
+        out["tipped_runs"] = count_summary(df["tipped"])["count"]
+    if "landing_mode" in df:
+        out["landing_mode"] = sorted({str(v) for v in df["landing_mode"].dropna()})
     for m in SUMMARY_METRICS:
-        if m not in df:
-            continue
-        x = df[m].to_numpy(float)
-        mean = float(np.mean(x)) if n else math.nan
-        std = float(np.std(x, ddof=1)) if n > 1 else 0.0
-        half = t_quantile_975(n - 1) * std / math.sqrt(n) if n > 1 else 0.0
-        out[m] = {"mean": mean, "std": std, "ci95": [mean - half, mean + half]}
+        if m in df:
+            out[m] = metric_summary(m, pd.to_numeric(df[m], errors="coerce").to_numpy(float))
     return out
 
 
@@ -217,8 +219,9 @@ def print_table(run: ScenarioRun, file=sys.stdout) -> None:
               f" {r.max_tilt_deg:>11.2f} {str(bool(r.stable)):>7}" + ("" if r.stable else f"  ({r.reason})"), file=file)
     if len(df) > 1:
         s = run.summary()
-        print("  mean +- 95 % CI:", file=file)
-        for m in HEADLINE:
-            lo, hi = s[m]["ci95"]
-            print(f"    {m:<24} {s[m]['mean']:.4e}  [{lo:.4e}, {hi:.4e}]  (sd {s[m]['std']:.2e})", file=file)
-        print(f"    stable on {s['stable_runs']} of {s['runs']} seeds", file=file)
+        print("  mean, 95 % interval of the mean (bootstrap percentile if non-negative, else Student t):", file=file)
+        for m in HEADLINE + [m for m in LANDING_METRICS if m in s and m not in ("touchdown_n_m", "touchdown_e_m")]:
+            print(f"    {m:<30} {s[m]['mean']:.4e}  {format_interval(s[m], '.4e')}  (sd {s[m]['std']:.2e}"
+                  + (f", {s[m]['missing']} seeds without it" if s[m]["missing"] else "") + ")", file=file)
+        print(f"    stable on {s['stable_runs']} of {s['runs']} seeds"
+              + (f", tipped on {s['tipped_runs']}" if "tipped_runs" in s else ""), file=file)

@@ -62,14 +62,20 @@ def test_monte_carlo_summary_does_not_depend_on_thread_count():
         assert s1[k] == s2[k]
 
 
-def test_summary_confidence_interval_matches_student_t():
+def test_summary_intervals_bootstrap_nonnegative_and_student_t_signed():
     import pandas as pd
     from scipy import stats
+    signed = [-0.02, 0.01, 0.03, -0.01, 0.02]
     df = pd.DataFrame({"stable": [True] * 5, "fuel_used_kg": [1.0, 2.0, 3.0, 4.0, 5.0],
-                       "landing_error_xy_m": [0.0] * 5, "rms_position_error_m": [0.0] * 5})
-    s = summarize(df)["fuel_used_kg"]
-    lo, hi = stats.t.interval(0.95, 4, loc=3.0, scale=stats.sem([1, 2, 3, 4, 5]))
-    assert s["ci95"] == pytest.approx([lo, hi])
+                       "landing_error_xy_m": [0.0] * 5, "rms_position_error_m": [0.0] * 5,
+                       "touchdown_n_m": signed})
+    s = summarize(df)
+    lo, hi = stats.t.interval(0.95, 4, loc=np.mean(signed), scale=stats.sem(signed))
+    assert s["touchdown_n_m"]["ci95"] == pytest.approx([lo, hi]) and s["touchdown_n_m"]["interval"] == "student_t"
+    # fuel cannot be negative: a bootstrap percentile interval inside the values' range
+    f = s["fuel_used_kg"]
+    assert f["interval"] == "bootstrap_percentile" and 1.0 <= f["ci95"][0] < 3.0 < f["ci95"][1] <= 5.0
+    assert s["landing_error_xy_m"]["ci95"] == [0.0, 0.0]
 
 
 def test_cli_writes_metrics_trajectories_and_figures(tmp_path):
@@ -80,13 +86,14 @@ def test_cli_writes_metrics_trajectories_and_figures(tmp_path):
     assert doc["scenario"] == "pid" and len(doc["runs"]) == 2
     for run in doc["runs"]:
         assert {"seed", "landing_error_xy_m", "fuel_used_kg", "rms_position_error_m", "stable"} <= set(run)
-    assert set(doc["summary"]["fuel_used_kg"]) == {"mean", "std", "ci95"}
+    assert {"mean", "std", "ci95", "interval", "n"} <= set(doc["summary"]["fuel_used_kg"])
+    assert doc["summary"]["fuel_used_kg"]["interval"] == "too few seeds for an interval"  # 2 seeds
     import pandas as pd
     traj = pd.read_parquet(tmp_path / "trajectories.parquet")
     assert set(traj.seed) == {0, 1}
     pngs = sorted(p.name for p in tmp_path.glob("*.png"))
     assert any("dispersion" in p for p in pngs) and len(pngs) == 2
-    assert "landing xy" in r.stdout
+    assert "landing xy" in r.stdout and "too few seeds for an interval" in r.stdout
 
 
 def test_unknown_scenario_label_is_a_clear_error():
