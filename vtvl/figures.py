@@ -157,8 +157,10 @@ def dispersion_figure(run, path: Path) -> Path:
     when = "at first contact" if lp["what"].startswith("touchdown") else "at t_end"
     ax.set_xlabel(f"east of the target {when} [m]")
     ax.set_ylabel(f"north of the target {when} [m]")
-    ax.set_title(f"Scenario {run.scenario}: landing dispersion, {len(xs)} seeds")
-    ax.legend(fontsize=8, loc="upper right")
+    modes = sorted({str(v) for v in run.metrics["landing_mode"].dropna()}) if "landing_mode" in run.metrics else []
+    ax.set_title(f"Scenario {run.scenario}: landing dispersion, {len(xs)} seeds"
+                 + (f" ({' / '.join(modes)} mode)" if modes else ""))
+    ax.legend(fontsize=8, loc="best")
     if plan["notes"]:
         ax.text(0.02, 0.02, "; ".join(plan["notes"]), transform=ax.transAxes, fontsize=8, va="bottom")
     fig.tight_layout()

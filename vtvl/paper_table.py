@@ -120,12 +120,12 @@ def simulate_in_mode(label: str, landing_mode: str, **kwargs):
         if "landing_mode" not in str(e):
             raise
         run = simulate(label, **kwargs)
-        info["note"] = f"this core does not take landing_mode ({e}); flown in its default mode"
+        info["note"] = f"this core does not take landing_mode: {e}"
     df = run.metrics
     flown = sorted({str(v) for v in df["landing_mode"].dropna()}) if "landing_mode" in df else []
     info["flown"] = flown[0] if len(flown) == 1 else (flown or None)
     if not flown and "note" not in info:
-        info["note"] = "the flights report no landing_mode (a core before the mission manager): its default mode"
+        info["note"] = "the flights report no landing_mode: a core from before the mission manager"
     elif flown and flown != [landing_mode]:
         info["note"] = f"requested {landing_mode}, the flights report {', '.join(flown)}"
     return run, info
@@ -210,7 +210,7 @@ def _mode_line(table: dict) -> str:
         return ""
     line = f"Landing mode: {mode['requested']}"
     if mode.get("flown") != mode["requested"]:
-        line += f" requested, flown: {mode.get('flown') or 'the core default'}"
+        line += f" requested; flown: {mode.get('flown') or 'the core default'}"
     return line + (f" ({mode['note']})" if mode.get("note") else "") + "."
 
 

@@ -200,18 +200,26 @@ def write_outputs(run: ScenarioRun, out: Path, figures: bool = True) -> dict:
     if figures and run.trajectories:
         from vtvl.figures import dispersion_figure, flight_figure
         first = run.runs[0]["seed"]
+        mode = landing_mode_text(run)
         paths["figure"] = flight_figure(run.trajectories[first], out / f"scenario_{run.scenario}_seed{first}.png",
-                                        f"Scenario {run.scenario} (seed {first})")
+                                        f"Scenario {run.scenario} (seed {first}{', ' + mode if mode else ''})")
         if len(run.runs) > 1:
             paths["dispersion"] = dispersion_figure(run, out / f"scenario_{run.scenario}_landing_dispersion.png")
     return paths
 
 
+def landing_mode_text(run: ScenarioRun) -> str:
+    """'flight_test mode' (the modes the flights report), or '' from a core that reports none."""
+    df = run.metrics
+    modes = sorted({str(v) for v in df["landing_mode"].dropna()}) if "landing_mode" in df else []
+    return f"{' / '.join(modes)} mode" if modes else ""
+
+
 def print_table(run: ScenarioRun, file=sys.stdout) -> None:
     df = run.metrics
-    cols = ["seed"] + HEADLINE + ["max_tilt_deg", "stable"]
+    mode = landing_mode_text(run)
     print(f"scenario {run.scenario} ({run.config['plant']} plant, {run.config['controller']}, "
-          f"{run.config['estimator']}):", file=file)
+          f"{run.config['estimator']}{', ' + mode if mode else ''}):", file=file)
     header = f"  {'seed':>6} {'landing xy [m]':>15} {'fuel [kg]':>11} {'RMS [m]':>9} {'tilt [deg]':>11} {'stable':>7}"
     print(header, file=file)
     for _, r in df.iterrows():

@@ -95,3 +95,26 @@ def test_summarize_works_on_any_subset_of_the_landing_metrics():
     # a core from before the mission manager: none of them, no tipped count, the old keys still there
     old = summarize(df[["seed", "stable", "landing_error_xy_m"]])
     assert "tipped_runs" not in old and {"mean", "std", "ci95"} <= set(old["landing_error_xy_m"])
+
+
+def test_printed_table_names_the_mode_the_interval_or_its_absence_and_the_tipped_count():
+    import io
+    from vtvl.simulate import ScenarioRun, print_table
+
+    def run(n):
+        runs = [{"seed": k, "metrics": {"stable": True, "reason": "", "landing_mode": "flight_test",
+                                        "landing_error_xy_m": 0.01 * (k + 1), "fuel_used_kg": 0.16,
+                                        "rms_position_error_m": 0.3, "max_tilt_deg": 2.0,
+                                        "touchdown_error_xy_m": 0.02 * (k + 1), "tipped": k == 1}}
+                for k in range(n)]
+        return ScenarioRun("II", runs, {}, {"plant": "mismatch", "controller": "nmpc", "estimator": "ekf"})
+
+    out = io.StringIO()
+    print_table(run(3), file=out)
+    text = out.getvalue()
+    assert "ekf, flight_test mode):" in text and "tipped on 1" in text
+    assert text.count(TOO_FEW_SEEDS) == 4  # the three headline metrics and the touchdown error
+    out = io.StringIO()
+    print_table(run(6), file=out)
+    lo, hi = bootstrap_percentile_ci95(0.02 * np.arange(1, 7))
+    assert TOO_FEW_SEEDS not in out.getvalue() and f"[{lo:.4e}, {hi:.4e}]" in out.getvalue()
