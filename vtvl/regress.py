@@ -43,7 +43,8 @@ DEFAULT_JOBS_DIR = REPO_ROOT / "jobs" / "regression"
 SCHEMA = "vtvl.regression-job/1"
 COMMON_KEYS = {"schema", "name", "description", "kind", "metrics", "baseline_history", "fast"}
 KIND_KEYS = {
-    "scenario": {"scenario", "seeds", "estimator", "nmpc_method", "vehicle", "controller", "scenario_file"},
+    "scenario": {"scenario", "seeds", "estimator", "nmpc_method", "vehicle", "controller", "scenario_file",
+                 "landing_mode"},
     "nmpc_trace": {"trace", "vehicle", "controller", "scenario_file", "nmpc_method"},
     "discrepancy": {"logs", "vehicle"},
     "study": {"study"},
@@ -189,7 +190,8 @@ def run_scenario(job_path: Path, job: dict) -> dict:
     run = simulate(job["scenario"], seeds=job.get("seeds", [0]), estimator=job.get("estimator", "ekf"),
                    nmpc_method=job.get("nmpc_method", ""), vehicle=_resolve(job_path, job.get("vehicle")),
                    controller=_resolve(job_path, job.get("controller")),
-                   scenario_file=_resolve(job_path, job.get("scenario_file")), keep_trajectories=False, threads=0)
+                   scenario_file=_resolve(job_path, job.get("scenario_file")), keep_trajectories=False, threads=0,
+                   **({"landing_mode": job["landing_mode"]} if "landing_mode" in job else {}))
     df = run.metrics
     out = {}
     for name, spec in job["metrics"].items():

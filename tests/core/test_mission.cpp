@@ -5,6 +5,8 @@
 // debounce, and cuts the engines after the idle time.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include "test_support.hpp"
 #include "vtvl/mission.hpp"
 
@@ -111,22 +113,33 @@ TEST(MissionManager, DetectsLiftOffAndTouchdownFromTheSensorsWithDebounce) {
   // A bounce shorter than the debounce is not a touchdown; a held contact is.
   s.clear();
   const double t0 = 50.0;
-  for (int k = 0; k <= 200; ++k) {
+  for (int k = 0; k <= 400; ++k) {
     const double t = t0 + 0.005 * k;
     const bool contact = (t >= 50.1 && t < 50.115) || t >= 50.3;
     s.push_back(legs(t, contact ? 0x3 : 0));
     if (k % 4 == 0) s.push_back(alt(t, contact ? 0.01 : 0.1));
   }
-  m.on_samples(s, 0);
+  // Up to 50.5 s: touched down, not cut yet.
+  const auto split = std::find_if(s.begin(), s.end(), [](const SensorSample& x) { return x.t_s > 50.5; });
+  const size_t n_first = static_cast<size_t>(split - s.begin());
+  std::vector<SensorSample> first(s.begin(), split);
+  m.on_samples(first, 0);
+  EXPECT_EQ(m.phase(), MissionPhase::touchdown);
   EXPECT_NEAR(m.touchdown_detected_s(), 50.3 + mp.touchdown_debounce_s, 0.0051);
   EXPECT_FALSE(m.controller_active());
-  // Idle for idle_time_s (the samples went on to 51 s), then the cut ...
+  // The throttle ramps from its touchdown value to idle over throttle_ramp_s.
+  const double td = m.touchdown_detected_s();
+  EXPECT_DOUBLE_EQ(m.throttle_fraction(td - 1.0), 1.0);
+  EXPECT_NEAR(m.throttle_fraction(td + 0.5 * mp.throttle_ramp_s), 0.5, 1e-12);
+  EXPECT_DOUBLE_EQ(m.throttle_fraction(td + mp.throttle_ramp_s + 0.01), 0.0);
+  m.on_samples(s, n_first);
+  // Idle for idle_time_s (the samples go on to 52 s), then the cut ...
   EXPECT_EQ(m.phase(), MissionPhase::engines_off);
   EXPECT_FALSE(m.engine_on());
   EXPECT_NEAR(m.engines_off_s(), m.touchdown_detected_s() + mp.idle_time_s, 0.0051);
   // ... then landed once the gyro is calm for 0.5 s.
   s.clear();
-  for (int k = 0; k <= 400; ++k) s.push_back(gyro(51.0 + 0.005 * k, 0.001));
+  for (int k = 0; k <= 400; ++k) s.push_back(gyro(52.0 + 0.005 * k, 0.001));
   m.on_samples(s, 0);
   EXPECT_EQ(m.phase(), MissionPhase::landed);
 }

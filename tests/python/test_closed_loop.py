@@ -112,7 +112,34 @@ def test_nmpc_flight_is_bit_deterministic():
 
 @pytest.fixture(scope="module")
 def scenario_II_ten():
+    # The paper's claim (robustness to the mismatch) as the paper flies it: paper_compat.
+    return simulate("II", seeds=range(10), keep_trajectories=False, landing_mode="paper_compat")
+
+
+@pytest.fixture(scope="module")
+def scenario_II_flight_test():
     return simulate("II", seeds=range(10), keep_trajectories=False)
+
+
+def test_scenario_II_flight_test_touches_down_detects_and_cuts(scenario_II_flight_test):
+    """Flight-test mode: every seed flies the plan to a touchdown on the dispersed pad, the
+    mission detects it from the sensors within 0.2 s of the true first contact, cuts the
+    engines, and the touchdown is gentle and on target (the plant's truth as the judge)."""
+    for r in scenario_II_flight_test.runs:
+        m = r["metrics"]
+        assert m["landing_mode"] == "flight_test"
+        assert m["touched_down"] and not m["abort_reason"], (r["seed"], m["abort_reason"])
+        assert 49.5 < m["touchdown_time_s"] < 51.5  # the plan's arrival at 50.3 s, the pad +-5 cm
+        assert 0.0 <= m["detection_delay_s"] <= 0.2
+        assert m["touchdown_v_down_m_s"] <= 0.5
+        assert m["touchdown_error_xy_m"] < 0.3
+        assert m["engines_off_time_s"] > m["touchdown_time_s"]
+        phases = [p for _, p in r["mission_events"]]
+        assert phases[:4] == ["take-off", "flight", "terminal descent", "touchdown"]
+        assert "engines off" in phases
+        # fuel: what was burnt to the cut equals the end's (no flow with the engines off)
+        assert m["fuel_to_engines_off_kg"] == pytest.approx(m["fuel_used_kg"], abs=1e-12)
+        assert m["fuel_to_touchdown_kg"] < m["fuel_to_engines_off_kg"]
 
 
 def test_scenario_II_is_stable_on_ten_of_ten_seeds(scenario_II_ten):
@@ -139,8 +166,11 @@ def test_without_the_backlash_inverse_scenario_II_limit_cycles():
         return float(np.degrees(t.loc[(t.time_s > 5) & (t.time_s < 45), "omega_x_rad_s"].std()))
 
     assert with_inv.runs[0]["metrics"]["stable"]
-    assert not without.runs[0]["metrics"]["stable"]
-    assert roll_rate_sd(without) > 2 * roll_rate_sd(with_inv)
+    # The limit cycle: the roll rate's spread ten times that with the inverse and peaks near
+    # the 90 deg/s limit (since the plant contract - exact servo reaction torques, motor
+    # travel - it peaks at about 75 deg/s on this seed, below the verdict's threshold).
+    assert roll_rate_sd(without) > 5 * roll_rate_sd(with_inv)
+    assert without.runs[0]["metrics"]["max_body_rate_deg_s"] > 2 * with_inv.runs[0]["metrics"]["max_body_rate_deg_s"]
 
 
 def test_ideal_model_cases_fly_a_controller_without_backlash_models():

@@ -29,8 +29,11 @@
 //     touchdown_leg_switches_min switches closed and the altimeter below
 //     touchdown_altimeter_max_m (or below its minimum range), held for
 //     touchdown_debounce_s at the IMU rate; from then on the NMPC is not
-//     stepped, the gimbal holds its command and the throttle goes to idle;
-//   - touchdown -> engines off: after idle_time_s the engines are cut;
+//     stepped, the gimbal holds its command (its moment and the CG offset's
+//     both scale with the thrust, so the balance holds as the thrust falls)
+//     and the throttle ramps from its value at touchdown to idle over
+//     throttle_ramp_s (the weight passes to the feet gradually, no drop);
+//   - touchdown -> engines off: idle_time_s after touchdown the engines are cut;
 //   - engines off -> landed: the gyro's rate below 3 deg/s for 0.5 s;
 //   - abort: from the EKF's tilt, body rate or position error against the
 //     plan, beyond the mission block's limits, in flight or terminal descent.
@@ -106,6 +109,8 @@ class MissionManager {
   bool engine_on() const { return engine_on_; }
   bool controller_active() const;       // the NMPC is stepped (not after touchdown)
   bool throttle_idle() const { return idle_; }
+  // The fraction of the touchdown throttle commanded at t (1 before touchdown, 0 at idle).
+  double throttle_fraction(double t_s) const;
   double touchdown_detected_s() const { return t_touchdown_; }  // -1 until detected [s]
   double engines_off_s() const { return t_engines_off_; }       // -1 until cut [s]
   const std::string& abort_reason() const { return abort_reason_; }

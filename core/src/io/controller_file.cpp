@@ -140,6 +140,8 @@ ControllerParams parse_controller_json(const std::string& json_text, const std::
     mp.touchdown_altimeter_max_m = m.number("touchdown_altimeter_max_m", Range::closed(0, 10));
     mp.touchdown_debounce_s = m.number("touchdown_debounce_s", Range::closed(0, 5));
     mp.idle_time_s = m.number("idle_time_s", Range::closed(0, 60));
+    mp.throttle_ramp_s = m.number("throttle_ramp_s", Range::closed(0, 60));
+    if (mp.throttle_ramp_s > mp.idle_time_s) m.fail("throttle_ramp_s", "must not exceed idle_time_s (the ramp ends before the cut)");
     mp.abort_tilt_rad = deg2rad(m.number("abort_tilt_deg", Range{0, 180, true, false}));
     mp.abort_body_rate_rad_s = deg2rad(m.number("abort_body_rate_deg_s", Range::positive()));
     mp.abort_position_error_m = m.number("abort_position_error_m", Range::positive());

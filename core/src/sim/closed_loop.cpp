@@ -307,9 +307,11 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
     res.engine_on_times_s.push_back(0.0);
     res.engine_on_states.push_back(true);
   }
-  // What the mission makes of a command: idle throttle from touchdown on.
+  // What the mission makes of a command: from touchdown on the throttle ramps
+  // from its touchdown value to idle (0: the plant holds a running engine at idle).
+  double throttle_at_touchdown = 0;
   auto mission_command = [&](Input u) {
-    if (mission && mission->throttle_idle()) u(iu::throttle) = 0.0;
+    if (mission && mission->throttle_idle()) u(iu::throttle) = throttle_at_touchdown * mission->throttle_fraction(plant.time_s());
     return u;
   };
   for (int k = 0; k < n_steps && !aborted; ++k) {
@@ -342,9 +344,8 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
     const auto t0 = std::chrono::steady_clock::now();
     Input u_new;
     if (!active) {
-      // After touchdown: the gimbal centres, the throttle idles (mission_command).
+      // After touchdown: the gimbal holds its command, the throttle ramps down (mission_command).
       u_new = u_ctrl_prev;
-      u_new.head<3>() = scenario.initial_state.gimbal_rad;
     } else if (nmpc) {
       if (config.nmpc_prediction_backlash) {
         play_est = est->play_rad();
@@ -394,7 +395,9 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
       const IntegratorStatus st = plant.step(t_to, PlantCommand{u, engine_on}, samples);
       if (engine_on) fuel_believed -= believed_flow(u) * (plant.time_s() - t_prev);
       if (mission) {
+        const bool was_idle = mission->throttle_idle();
         mission->on_samples(samples, mission_seen);
+        if (!was_idle && mission->throttle_idle()) throttle_at_touchdown = u(iu::throttle);
         mission_seen = samples.size();
         if (mission->engine_on() != engine_on) {
           engine_on = mission->engine_on();

@@ -189,6 +189,12 @@ void MissionManager::enter(MissionPhase p, double t_s) {
 
 void MissionManager::start(double t_s) { enter(MissionPhase::takeoff, t_s); }
 
+double MissionManager::throttle_fraction(double t) const {
+  if (!idle_) return 1.0;
+  if (!engine_on_ || p_.throttle_ramp_s <= 0) return 0.0;
+  return std::clamp(1.0 - (t - t_idle_) / p_.throttle_ramp_s, 0.0, 1.0);
+}
+
 bool MissionManager::controller_active() const {
   return engine_on_ && !idle_ && phase_ != MissionPhase::pad;
 }
