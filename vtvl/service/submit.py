@@ -6,6 +6,16 @@ inside the service's ``files_root`` (relative paths start at
 ``study_dir``), only an allowed evaluator, and must stay within the
 configured sizes (tasks, optimizer budget, seeds). Every refusal is a
 :class:`SubmitError` with the field path, which the route turns into a 422.
+
+Before any of that the parsed body itself is checked (:func:`check_document`):
+nested at most ``MAX_DEPTH`` levels (a deeper one would exhaust the stack of
+every recursive walk after it), and every string and key valid Unicode (JSON
+admits a lone surrogate escape such as ``"\\ud800"``, which no UTF-8 store
+can hold). Inline ``base.vehicle``, ``base.controller`` and ``base.scenario``
+documents are validated by their own JSON Schemas here, at submit, so a
+document of the wrong shape is a 422 naming its field and never reaches a
+loader. Messages name files relative to the files root, never by their
+absolute server path.
 """
 from __future__ import annotations
 
@@ -16,10 +26,81 @@ from typing import Any
 from vtvl.service.config import ServiceConfig
 
 
+MAX_DEPTH = 64  # containers inside containers; the shipped documents need 8
+
+
 class SubmitError(ValueError):
     def __init__(self, path: str, message: str):
         self.path, self.message = path, message
         super().__init__(f"{path or '<body>'}: {message}")
+
+
+def _key_path(parts: list) -> str:
+    from vtvl.schemas import dotted_path
+    return dotted_path(parts)
+
+
+def check_document(doc: Any, max_depth: int = MAX_DEPTH) -> None:
+    """Refuse a parsed body nested deeper than ``max_depth`` or holding a string that is not valid Unicode.
+
+    Iterative (an explicit stack), so it is safe on any depth the JSON parser returned."""
+    stack: list[tuple[Any, list, int]] = [(doc, [], 0)]
+    while stack:
+        node, path, depth = stack.pop()
+        if isinstance(node, (dict, list)):
+            if depth >= max_depth:
+                raise SubmitError(_key_path(path), f"nested deeper than {max_depth} levels")
+            items = node.items() if isinstance(node, dict) else enumerate(node)
+            for k, v in items:
+                if isinstance(k, str):
+                    _check_text(k, path, f"key {_printable(k)}")
+                stack.append((v, path + [k], depth + 1))
+        elif isinstance(node, str):
+            _check_text(node, path, "string")
+
+
+def _printable(text: str) -> str:
+    return ascii(text)[:80]
+
+
+def _check_text(text: str, path: list, what: str) -> None:
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError as e:
+        raise SubmitError(_key_path(path), f"{what} holds a lone surrogate ({text[e.start]!a} at {e.start}): "
+                                           "not valid Unicode") from None
+
+
+INLINE_KINDS = ("vehicle", "controller", "scenario")
+
+
+def check_inline_documents(doc: Any) -> None:
+    """Validate inline base documents by their JSON Schemas (vehicle, controller, scenario)."""
+    from vtvl.schemas import SchemaValidationError, validate
+    base = doc.get("base") if isinstance(doc, dict) else None
+    if not isinstance(base, dict):
+        return
+    for kind in INLINE_KINDS:
+        sub = base.get(kind)
+        if not isinstance(sub, dict):
+            continue
+        try:
+            validate(sub, kind)
+        except SchemaValidationError as e:
+            first = e.errors[0][1] if e.errors else str(e)
+            raise SubmitError(f"base.{kind}" + (("." if not e.dotted_path.startswith("[") else "") + e.dotted_path
+                                                if e.dotted_path else ""), first) from None
+
+
+def relative_paths(text: str, cfg: ServiceConfig) -> str:
+    """A message with the service's own directories turned into paths relative to the files root."""
+    root = Path(cfg.files_root).resolve()
+    for base in sorted({str(Path(cfg.study_dir).resolve()), str(root)}, key=len, reverse=True):
+        rel = Path(base).relative_to(root).as_posix() if _inside(Path(base), root) else None
+        text = text.replace(base + "/", "" if not rel or rel == "." else rel + "/")
+        text = text.replace(base, rel if rel and rel != "." else ".")
+    from vtvl.files import REPO_ROOT
+    return text.replace(str(REPO_ROOT) + "/", "<server>/")
 
 
 def _inside(p: Path, root: Path) -> bool:
@@ -35,7 +116,7 @@ def _check_file(value: Any, base: Path, root: Path, field: str) -> None:
         return
     p = Path(value)
     if p.is_absolute() or not _inside(base / p, root):
-        raise SubmitError(field, f"{value!r} is outside the service's files ({root}); name a file under it, "
+        raise SubmitError(field, f"{value!r} is outside the service's files; name a file under the files root, "
                                  "relative to the studies folder, or give the document inline")
 
 
@@ -96,11 +177,13 @@ def prepare(doc: Any, cfg: ServiceConfig):
             and (ws["divisions"] + 1) ** max(1, n_obj) > 100 * cfg.max_tasks_per_study ** 2:
         raise SubmitError("pareto.weighted_sum.divisions", f"{ws['divisions']} divisions over {n_obj} objectives "
                                                             f"make too many tasks (at most {cfg.max_tasks_per_study})")
+    check_document(doc)
     check_files(doc, cfg)
+    check_inline_documents(doc)
     try:
         rs = load_study(doc, base_dir=cfg.study_dir)
     except StudyFileError as e:
-        raise SubmitError(e.path, e.reason) from None
+        raise SubmitError(e.path, relative_paths(e.reason, cfg)) from None
     n_int = 1
     for v in rs.study.integers:
         n_int *= len(v.values or [])

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import asyncio
 import io
+import logging
 import time
 from typing import Annotated, Any, Optional
 
@@ -16,6 +17,7 @@ from vtvl.service.models import (BestPoint, Cancelled, ParetoSummary, Progress, 
 from vtvl.study.store import TERMINAL_EVENTS, Store, encode, public_state
 
 router = APIRouter(prefix="/v1/studies", tags=["studies"])
+log = logging.getLogger("vtvl.service")
 
 MAX_ID = 2 ** 63 - 1
 StudyId = Annotated[int, Path(ge=1, le=MAX_ID, description="the study's id")]
@@ -68,7 +70,8 @@ async def submit_study(request: Request, who: CurrentSubmitter) -> Any:
 
 def _submit(request: Request, who: Principal, body: bytes) -> JSONResponse:
     from vtvl.schemas import loads_document
-    from vtvl.service.submit import SubmitError, evaluations_planned, owner_hash, prepare
+    from vtvl._core import InputError
+    from vtvl.service.submit import MAX_DEPTH, SubmitError, evaluations_planned, owner_hash, prepare, relative_paths
     from vtvl.study.runner import code_version
     cfg, store = request.app.state.config, _store(request)
     queued = store.count_queued(who.name)
@@ -79,12 +82,18 @@ def _submit(request: Request, who: Principal, body: bytes) -> JSONResponse:
         doc = loads_document(body.decode("utf-8"))
     except (UnicodeDecodeError, ValueError) as e:
         return _invalid("", f"not valid JSON: {e}", "json_invalid")
+    except RecursionError:
+        return _invalid("", f"not valid JSON here: nested deeper than {MAX_DEPTH} levels", "json_invalid")
     try:
         rs, tasks = prepare(doc, cfg)
     except SubmitError as e:
         return _invalid(e.path, e.message)
     except RecursionError:
-        return _invalid("", "the document is nested too deeply")
+        return _invalid("", f"the document is nested too deeply (at most {MAX_DEPTH} levels)")
+    except (InputError, ValueError, TypeError, KeyError, IndexError, OverflowError) as e:
+        # the last line of defence: a shape no check above foresaw is still the client's 422, not a 500
+        log.warning("submit: %s refused by a loader: %s: %s", who.name, type(e).__name__, e)
+        return _invalid("", relative_paths(f"the study cannot be resolved: {e}", cfg))
     key = owner_hash(rs.hash, who.name)
     existing = store.find_study(key)
     planned = evaluations_planned(rs, len(tasks))
