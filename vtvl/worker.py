@@ -36,7 +36,7 @@ from typing import Optional
 
 from vtvl.study.store import Store, worker_id
 
-LIFECYCLE_KINDS = ("task_start", "task_done", "task_retry", "task_failed", "task_released", "study_done",
+LIFECYCLE_KINDS = ("task_start", "task_done", "task_retry", "task_failed", "task_cancelled", "task_released", "study_done",
                    "study_cancelled")
 
 

@@ -107,3 +107,34 @@ def test_a_lease_expired_on_its_last_attempt_fails_the_task_instead_of_stranding
     assert t["state"] == "failed" and "lease expired on attempt 3" in t["error"]
     assert store.get_study(sid)["state"] == "failed"
     assert [e["kind"] for e in store.events(sid)][-2:] == ["task_failed", "study_done"]
+
+
+def test_kill9_of_a_worker_in_a_cancelled_study_ends_its_task_as_cancelled(tmp_path):
+    """Issue 19, finding 3: the claim skips cancelled studies, so nothing took over such a task: it stayed
+    `running` for ever. Now the sweep that runs with every claim ends it as cancelled, with an event."""
+    c = Cluster(tmp_path, lcm_url=None)
+    store = Store(c.db)
+    doc = study("cancel-dead")
+    doc["pareto"] = {"weighted_sum": {"weights": [[1, 1]]}}  # one task
+    sid, _ = create_study(store, doc)
+    try:
+        w1 = c.start_worker("doomed", {"VTVL_STUDY_ANALYTIC_SLEEP_S": "0.05"}, lease_s=1.5)
+        wait_for(lambda: store.count_evaluations(sid) >= 3, what="evaluations under way")
+        w1.kill9()
+        assert store.cancel_study(sid) is None
+        (t,) = store.tasks(sid)
+        assert t["state"] == "running"  # the dead worker's lease still runs
+        w2 = c.start_worker("survivor", lease_s=1.5)
+        wait_for(lambda: store.tasks(sid)[0]["state"] != "running", timeout_s=120, what="the dead lease to end")
+        assert w2.term() == 0
+        log = w2.text()
+    finally:
+        c.close()
+    (t,) = store.tasks(sid)
+    assert t["state"] == "failed" and t["error"] == "cancelled" and t["lease_owner"] is None, t
+    assert "claimed task" not in log, "a cancelled study's task is never claimed again"
+    evs = store.events(sid, 0, 1000, kinds=("task_cancelled",))
+    assert [e["task_id"] for e in evs] == [t["task_id"]]
+    assert store.queue_counts()["running"] == 0
+    from vtvl.study.store import public_state
+    assert public_state(store.get_study(sid)) == "cancelled"

@@ -59,14 +59,16 @@ is set, its pending tasks end at once as ``failed`` with the error
 (:meth:`should_stop`), and no task of it is claimed again; the public state
 (:func:`public_state`) is then ``cancelled``. A task whose lease expired
 after ``max_attempts`` claims (its workers died) is marked ``failed`` by the
-next claim instead of staying ``running`` for ever; :meth:`release_task`
+next claim instead of staying ``running`` for ever, and so is a cancelled
+study's task whose lease expired (error ``cancelled``, event
+``task_cancelled``: no claim would ever take it over); :meth:`release_task`
 gives a task back without spending an attempt (a worker shutting down).
 
 *Events.* ``study_events`` holds a study's progress, ids increasing (the
 SSE ids). The store writes the lifecycle events in the transaction that
 makes the change (``task_start`` on a claim, ``task_done``,
-``task_retry`` / ``task_failed``, ``study_done`` when the study's last task
-ends, ``study_cancelled``); workers add their own (``iteration``,
+``task_retry`` / ``task_failed`` / ``task_cancelled``, ``study_done`` when the
+study's last task ends, ``study_cancelled``); workers add their own (``iteration``,
 ``progress``) through :meth:`add_event`.
 
 *Encoding.* JSON columns carry non-finite floats explicitly as
@@ -443,15 +445,7 @@ class Store:
                f"WHERE task_id = (SELECT task_id FROM tasks WHERE {' AND '.join(where)} ORDER BY task_id LIMIT 1) "
                f"RETURNING *")
         with self.transaction() as c:
-            # a lease that expired on its last attempt: its workers died; the task ends here, not stranded
-            for tid, sid, n in c.execute(
-                    "UPDATE tasks SET state = 'failed', finished_at = :now, lease_owner = NULL, "
-                    "lease_expires_at = NULL, error = 'lease expired on attempt ' || attempts || ' of ' || "
-                    ":max_attempts || ' (worker lost)' WHERE state = 'running' AND lease_expires_at < :now "
-                    "AND attempts >= :max_attempts RETURNING task_id, study_id, attempts",
-                    {"now": now, "max_attempts": max_attempts}).fetchall():
-                self._event(c, sid, tid, "task_failed", {"error": f"lease expired on attempt {n} (worker lost)"})
-                self._refresh_study_state(c, sid)
+            self._end_expired_leases(c, now, max_attempts)
             row = c.execute(sql, {"owner": owner, "expires": now + lease_s, "now": now, "study_id": study_id,
                                   "task_id": task_id, "max_attempts": max_attempts}).fetchone()
             task = self._task(row)
@@ -460,6 +454,37 @@ class Store:
                             {"task_key": task["task_key"], "attempt": task["attempts"], "owner": owner})
                 self._refresh_study_state(c, task["study_id"])
         return task
+
+    def _end_expired_leases(self, c: sqlite3.Connection, now: float, max_attempts: int) -> int:
+        """End the running tasks no worker holds any more and none will claim: their study was cancelled
+        (the claim skips cancelled studies), or their lease expired on the last attempt. Returns how many."""
+        n_ended = 0
+        # a cancelled study's task whose worker died: it ends as cancelled, like its pending siblings did
+        for tid, sid in c.execute(
+                "UPDATE tasks SET state = 'failed', finished_at = :now, lease_owner = NULL, lease_expires_at = NULL, "
+                "error = 'cancelled' WHERE state = 'running' AND lease_expires_at < :now AND study_id IN "
+                "(SELECT study_id FROM studies WHERE cancelled_at IS NOT NULL) RETURNING task_id, study_id",
+                {"now": now}).fetchall():
+            self._event(c, sid, tid, "task_cancelled", {"error": "cancelled", "reason": "lease expired (worker lost) "
+                                                        "after the study was cancelled"})
+            self._refresh_study_state(c, sid)
+            n_ended += 1
+        # a lease that expired on its last attempt: its workers died; the task ends here, not stranded
+        for tid, sid, n in c.execute(
+                "UPDATE tasks SET state = 'failed', finished_at = :now, lease_owner = NULL, "
+                "lease_expires_at = NULL, error = 'lease expired on attempt ' || attempts || ' of ' || "
+                ":max_attempts || ' (worker lost)' WHERE state = 'running' AND lease_expires_at < :now "
+                "AND attempts >= :max_attempts RETURNING task_id, study_id, attempts",
+                {"now": now, "max_attempts": max_attempts}).fetchall():
+            self._event(c, sid, tid, "task_failed", {"error": f"lease expired on attempt {n} (worker lost)"})
+            self._refresh_study_state(c, sid)
+            n_ended += 1
+        return n_ended
+
+    def end_expired_leases(self, max_attempts: int = 3) -> int:
+        """The sweep every claim runs (:meth:`claim_task`), on its own: for a reader such as the service."""
+        with self.transaction() as c:
+            return self._end_expired_leases(c, time.time(), max_attempts)
 
     def heartbeat(self, task_id: int, owner: str, lease_s: float = 600.0) -> bool:
         """Extend the lease of a task the caller owns; False if it lost the lease."""
