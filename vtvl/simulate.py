@@ -127,8 +127,11 @@ def simulate(scenario: str = "I", seeds=(0,), vehicle: PathOrDict | None = None,
              controller: PathOrDict | None = None, scenario_file: PathOrDict | None = None,
              estimator: str = "ekf", nmpc_method: str = "", compute_delay_s: float = 0.01,
              measured_delay: bool = False, threads: int = 0, keep_trajectories: bool = True,
-             progress=None, **plant_options) -> ScenarioRun:
-    """Fly `scenario` (a label of the scenario file) once per seed."""
+             progress=None, stop=None, **plant_options) -> ScenarioRun:
+    """Fly `scenario` (a label of the scenario file) once per seed.
+
+    `stop`: a callable the core asks once per controller step; when it returns true the flight ends
+    at once with RuntimeError ('flight stopped by the caller at t = ... s')."""
     vtext, _, _ = read_json_source(vehicle if vehicle is not None else default_path("vehicle"), "vehicle")
     stext, slabel, sdoc = read_json_source(scenario_file if scenario_file is not None else default_path("scenario"),
                                            "scenario")
@@ -143,7 +146,8 @@ def simulate(scenario: str = "I", seeds=(0,), vehicle: PathOrDict | None = None,
     for i in range(0, len(seeds), chunk):
         part = seeds[i:i + chunk]
         runs += _core.simulate_closed_loop(vtext, ctext, stext, plant, kind, estimator, nmpc_method, compute_delay_s,
-                                           measured_delay, True, part, threads, keep_trajectories, core_options)
+                                           measured_delay, True, part, threads, keep_trajectories, core_options,
+                                           stop=stop)
         if progress:
             progress(len(runs), len(seeds))
     result = ScenarioRun(scenario, [], {}, {"plant": plant, "controller": kind, "controller_file": str(clabel),

@@ -36,8 +36,8 @@ from typing import Optional
 
 from vtvl.study.store import Store, worker_id
 
-LIFECYCLE_KINDS = ("task_start", "task_done", "task_retry", "task_failed", "task_cancelled", "task_released", "study_done",
-                   "study_cancelled")
+LIFECYCLE_KINDS = ("task_start", "task_done", "task_retry", "task_failed", "task_cancelled", "task_released",
+                   "study_done", "study_cancelled")
 
 
 class StopTask(BaseException):

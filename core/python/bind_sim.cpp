@@ -56,7 +56,8 @@ void bind_sim(nb::module_& m) {
       [](const std::string& vehicle_json, const std::string& controller_json, const std::string& scenario_json,
          const std::string& plant, const std::string& controller, const std::string& estimator,
          const std::string& nmpc_method, double compute_delay_s, bool measured_delay, bool draw_cg_offset,
-         const std::vector<std::uint64_t>& seeds, int threads, bool keep_trajectories, const nb::dict& plant_options) {
+         const std::vector<std::uint64_t>& seeds, int threads, bool keep_trajectories, const nb::dict& plant_options,
+         const nb::object& stop) {
         const VehicleParams v = parse_vehicle_json(vehicle_json, "<vehicle>");
         const ControllerParams c = parse_controller_json(controller_json, "<controller>");
         const ScenarioParams s = parse_scenario_json(scenario_json, "<scenario>");
@@ -74,6 +75,17 @@ void bind_sim(nb::module_& m) {
         read_option(plant_options, "keep_sensors", cfg.keep_sensors);
         read_option(plant_options, "nmpc_prediction_backlash", cfg.nmpc_prediction_backlash);
         read_option(plant_options, "nmpc_prediction_backlash_smoothing", cfg.nmpc_prediction_backlash_smoothing);
+        if (!stop.is_none()) {
+          // a Python callable asked under the GIL; one that raises means stop too
+          cfg.stop = [stop]() {
+            nb::gil_scoped_acquire gil;
+            try {
+              return nb::cast<bool>(stop());
+            } catch (...) {
+              return true;
+            }
+          };
+        }
         std::vector<ClosedLoopResult> runs;
         {
           nb::gil_scoped_release release;
@@ -107,8 +119,10 @@ void bind_sim(nb::module_& m) {
       "vehicle_json"_a, "controller_json"_a, "scenario_json"_a, "plant"_a, "controller"_a = "nmpc",
       "estimator"_a = "ekf", "nmpc_method"_a = "", "compute_delay_s"_a = 0.01, "measured_delay"_a = false,
       "draw_cg_offset"_a = true, "seeds"_a = std::vector<std::uint64_t>{0}, "threads"_a = 0,
-      "keep_trajectories"_a = true, "plant_options"_a = nb::dict(),
-      "Closed-loop flights (one per seed) of the scenario; results in seed order");
+      "keep_trajectories"_a = true, "plant_options"_a = nb::dict(), "stop"_a = nb::none(),
+      "Closed-loop flights (one per seed) of the scenario; results in seed order. `stop`: a callable asked "
+      "once per controller step; when it returns true the flights end with RuntimeError('... stopped by the "
+      "caller ...')");
 }
 
 }  // namespace vtvl_py

@@ -63,6 +63,11 @@ class Proc:
         self.log.close()
 
 
+def _toml(v) -> str:
+    import json
+    return json.dumps(v)  # numbers, strings, booleans and lists of them read the same in TOML
+
+
 class Cluster:
     """A service and its workers on one database, all on loopback; everything stopped at the end."""
 
@@ -76,9 +81,17 @@ class Cluster:
         self.service: Proc | None = None
         self.n = 0
 
-    def start_service(self) -> Proc:
+    def start_service(self, config: dict | None = None, tokens: list | None = None) -> Proc:
+        """uvicorn on this cluster's database; `config` ([service] settings) and `tokens` go to a TOML file."""
         self.n += 1
         args = [PYTHON, "-m", "vtvl.cli", "serve", "--db", self.db, "--port", str(self.port), "--log-level", "warning"]
+        if config or tokens:
+            path = self.dir / f"service-{self.n}.toml"
+            lines = ["[service]"] + [f"{k} = {_toml(v)}" for k, v in (config or {}).items()]
+            for t in tokens or []:
+                lines += ["", "[[tokens]]"] + [f"{k} = {_toml(v)}" for k, v in t.items()]
+            path.write_text("\n".join(lines) + "\n")
+            args += ["--config", str(path)]
         if self.lcm_url:
             args += ["--lcm", self.lcm_url]
         self.service = Proc(f"service-{self.n}", args, self.dir)
@@ -89,7 +102,7 @@ class Cluster:
             if self.service.p.poll() is not None:
                 raise AssertionError(f"service exited: {self.service.text()}")
             try:
-                return httpx.get(f"{self.url}/v1/health", timeout=1).status_code == 200
+                return httpx.get(f"{self.url}/v1/health", timeout=1).json().get("status") == "ok"
             except httpx.TransportError:
                 return False
         wait_for(up, what="the service's health")

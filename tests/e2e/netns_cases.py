@@ -219,3 +219,47 @@ def test_restart_the_service_mid_study(cluster, tmp_path):
     assert httpx.get(f"{cluster.url}/v1/studies/{sid}").json()["state"] == "complete"
     for w in workers:
         assert w.term() == 0
+
+
+def test_a_slow_client_whose_relay_queue_overflows_loses_no_event(cluster, tmp_path):
+    """Issue 19, finding 2: 5,000 events published live on LCM while the client does not read; its relay
+    queue (1,000) overflows and drops the live copies; the stream must still deliver all of them, in order."""
+    from vtvl.progress_lcm import Publisher
+    cluster.start_service(config={"sse_poll_s": 3600.0, "sse_keepalive_s": 3600.0})
+    sid = httpx.post(f"{cluster.url}/v1/studies", json=study("slow-client")).json()["id"]
+    got: list[dict] = []
+    go = threading.Event()
+
+    def slow_reader():
+        from vtvl.study.client import parse_sse
+        with httpx.stream("GET", f"{cluster.url}/v1/studies/{sid}/events",
+                          timeout=httpx.Timeout(30.0, read=600.0)) as r:
+            lines = r.iter_lines()
+            next(lines)  # "retry: 1000": connected
+            go.wait(600)  # then nothing read for a while: the server's send blocks, its queue fills
+            for ev in parse_sse(lines):
+                got.append(ev)
+                if ev["event"] == "study_cancelled":
+                    return
+
+    reader = threading.Thread(target=slow_reader, daemon=True)
+    reader.start()
+    health = lambda: httpx.get(f"{cluster.url}/v1/health").json()  # noqa: E731
+    wait_for(lambda: health()["sse_clients"] == 1, what="the SSE client")
+    s = Store(cluster.db)
+    pub = Publisher(LCM_URL, "burst")
+    pad = "x" * 2000  # 10 MB in all: more than the sockets buffer
+    for i in range(5000):
+        data = {"n": i, "pad": pad}
+        eid = s.add_event(sid, "progress", data)
+        pub.publish({"event_id": eid, "study_id": sid, "task_id": None, "kind": "progress",
+                     "data": {**data, "kind": "progress", "study_id": sid, "task_id": None}})
+    wait_for(lambda: health()["sse_dropped"] > 0, timeout_s=120, what="the relay queue to overflow")
+    assert httpx.post(f"{cluster.url}/v1/studies/{sid}/cancel").status_code == 200
+    go.set()
+    reader.join(600)
+    assert not reader.is_alive()
+    stored = [e["event_id"] for e in s.events(sid, 0, 100000)]
+    ids = [e["id"] for e in got]
+    assert ids == stored, f"received {len(ids)} of {len(stored)} events"
+    assert [e["data"]["n"] for e in got if e["event"] == "progress"] == list(range(5000))

@@ -18,6 +18,8 @@ from typing import Annotated, Optional
 
 from fastapi import Depends, HTTPException, Request
 
+from vtvl.service.deps import ConfigDep
+
 LOCAL_USER = "local"
 
 
@@ -42,8 +44,7 @@ def _unauthorized(msg: str) -> HTTPException:
     return HTTPException(status_code=401, detail=msg, headers={"WWW-Authenticate": "Bearer"})
 
 
-def principal(request: Request) -> Principal:
-    cfg = request.app.state.config
+def principal(request: Request, cfg: ConfigDep) -> Principal:
     if cfg.local_mode:
         return Principal(LOCAL_USER, "submit")
     header = request.headers.get("authorization")
@@ -63,6 +64,14 @@ def principal(request: Request) -> Principal:
     return Principal(found.name, found.scope)
 
 
+def optional_principal(request: Request, cfg: ConfigDep) -> Optional[Principal]:
+    """The caller if it named a valid token (or in local mode), else None: for routes open to anyone."""
+    try:
+        return principal(request, cfg)
+    except HTTPException:
+        return None
+
+
 def submitter(who: Annotated[Principal, Depends(principal)]) -> Principal:
     if not who.can_submit:
         raise HTTPException(status_code=403, detail=f"token {who.name!r} is read-only: it cannot submit or cancel")
@@ -70,4 +79,5 @@ def submitter(who: Annotated[Principal, Depends(principal)]) -> Principal:
 
 
 CurrentPrincipal = Annotated[Principal, Depends(principal)]
+MaybePrincipal = Annotated[Optional[Principal], Depends(optional_principal)]
 CurrentSubmitter = Annotated[Principal, Depends(submitter)]

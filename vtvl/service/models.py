@@ -113,12 +113,16 @@ class Cancelled(BaseModel):
 
 
 class Health(BaseModel):
-    status: Literal["ok"]
-    version: str
-    schema_version: int
-    local_mode: bool
-    lcm: Optional[str]
-    lcm_live: bool
-    sse_clients: int = Field(description="open event streams")
-    lcm_messages: int = Field(description="progress messages received on LCM since start")
-    tasks: TaskCounts
+    """Without a token (when tokens are configured) only ``status`` and ``schema_version``; an admin
+    token (or local mode) sees everything; another valid token all but the LCM URL and the queue."""
+    status: Literal["ok", "down"]
+    schema_version: Optional[int] = Field(None, description="the store's schema (PRAGMA user_version)")
+    version: Optional[str] = None
+    local_mode: Optional[bool] = None
+    lcm_live: Optional[bool] = None
+    lcm: Optional[str] = Field(None, description="the LCM URL (admin)")
+    sse_clients: Optional[int] = Field(None, description="open event streams")
+    sse_dropped: Optional[int] = Field(None, description="live copies a full relay queue dropped (the store "
+                                                         "fills them in)")
+    lcm_messages: Optional[int] = Field(None, description="progress messages received on LCM since start")
+    tasks: Optional[TaskCounts] = Field(None, description="tasks of every owner by state (admin)")

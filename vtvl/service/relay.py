@@ -68,6 +68,24 @@ class Relay:
             if not qs:
                 self.queues.pop(int(study_id), None)
 
+    @property
+    def clients(self) -> int:
+        """Open event streams."""
+        return sum(len(q) for q in self.queues.values())
+
     def notify(self, ev: dict) -> None:
-        """An event the service itself stored (a cancel): wake that study's clients now."""
-        self._dispatch(ev)
+        """An event the service itself stored (a cancel): wake that study's clients now (any thread)."""
+        loop = self.loop
+        if loop is None or loop.is_closed():
+            return
+        try:
+            running = asyncio.get_running_loop()
+        except RuntimeError:
+            running = None
+        if running is loop:
+            self._dispatch(ev)
+        else:
+            try:
+                loop.call_soon_threadsafe(self._dispatch, ev)
+            except RuntimeError:  # the loop is shutting down
+                pass

@@ -10,7 +10,9 @@
 // the case is meant to fly without the inverse (simulate.py switches it off).
 #pragma once
 #include <cstdint>
+#include <functional>
 #include <memory>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -58,6 +60,14 @@ struct ClosedLoopConfig {
   // the vehicle file's (effects overriding), p_0 the estimator's play_rad().
   bool nmpc_prediction_backlash = false;
   double nmpc_prediction_backlash_smoothing = 0;  // its eps / hw; 0 = NmpcSettings' default
+  // Asked once per controller step by the thread flying the run; true ends the run at once with
+  // ClosedLoopStopped (the caller's cancel, shutdown or time limit). Empty: never asked.
+  std::function<bool()> stop;
+};
+
+// Thrown by run_closed_loop when config.stop asked it to stop; what() gives the flight time.
+struct ClosedLoopStopped : std::runtime_error {
+  using std::runtime_error::runtime_error;
 };
 
 struct ClosedLoopMetrics {

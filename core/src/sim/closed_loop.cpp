@@ -224,6 +224,8 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
   bool aborted = false;
   for (int k = 0; k < n_steps && !aborted; ++k) {
     const double t_k = k * Ts;
+    if (config.stop && config.stop())
+      throw ClosedLoopStopped("flight stopped by the caller at t = " + std::to_string(t_k) + " s");
     // Estimator update with everything sampled since the last instant.
     est->update(t_k, u_before_switch, t_last_switch, u_applied, samples);
     if (config.keep_sensors) res.sensors.insert(res.sensors.end(), samples.begin(), samples.end());

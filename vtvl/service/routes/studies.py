@@ -12,6 +12,8 @@ from fastapi.responses import HTMLResponse, JSONResponse, Response, StreamingRes
 from starlette.concurrency import run_in_threadpool
 
 from vtvl.service.auth import CurrentPrincipal, CurrentSubmitter, Principal
+from vtvl.service.config import ServiceConfig
+from vtvl.service.deps import ConfigDep, RelayDep, ReportsDep, StoreDep
 from vtvl.service.models import (BestPoint, Cancelled, ParetoSummary, Progress, RunningTask, State, StudyCreated,
                                  StudyDetail, StudyPage, StudySummary, TaskCounts, TaskError, finite)
 from vtvl.study.store import TERMINAL_EVENTS, Store, encode, public_state
@@ -24,10 +26,7 @@ StudyId = Annotated[int, Path(ge=1, le=MAX_ID, description="the study's id")]
 NOT_FOUND = {404: {"description": "no such study (or not this token's)"}}
 AUTH = {401: {"description": "missing or unknown token"}}
 TERMINAL = ("complete", "failed", "cancelled")
-
-
-def _store(request: Request) -> Store:
-    return request.app.state.store
+SSE_PAGE = 500  # stored events read per query of an event stream
 
 
 def _study_row(store: Store, study_id: int, who: Principal) -> dict:
@@ -62,18 +61,17 @@ def _links(sid: int) -> dict:
              openapi_extra={"requestBody": {"required": True, "content": {"application/json": {"schema": {
                  "type": "object", "description": "a study file (schemas/json/study.schema.json, vtvl.study/1)",
                  "additionalProperties": True}}}}})
-async def submit_study(request: Request, who: CurrentSubmitter) -> Any:
+async def submit_study(request: Request, who: CurrentSubmitter, cfg: ConfigDep, store: StoreDep) -> Any:
     """Submit a study file as JSON. Validated; 422 names the field path; returns the id and a Location."""
     body = await request.body()
-    return await run_in_threadpool(_submit, request, who, body)
+    return await run_in_threadpool(_submit, cfg, store, who, body)
 
 
-def _submit(request: Request, who: Principal, body: bytes) -> JSONResponse:
+def _submit(cfg: ServiceConfig, store: Store, who: Principal, body: bytes) -> JSONResponse:
     from vtvl.schemas import loads_document
     from vtvl._core import InputError
     from vtvl.service.submit import MAX_DEPTH, SubmitError, evaluations_planned, owner_hash, prepare, relative_paths
     from vtvl.study.runner import code_version
-    cfg, store = request.app.state.config, _store(request)
     queued = store.count_queued(who.name)
     if queued >= cfg.max_queued_per_token:
         raise HTTPException(status_code=429, detail=f"{who.name!r} has {queued} studies queued or running (at most "
@@ -120,14 +118,13 @@ def _invalid(path: str, msg: str, kind: str = "study_invalid") -> JSONResponse:
 
 
 @router.get("", response_model=StudyPage, responses=AUTH)
-def list_studies(request: Request, who: CurrentPrincipal,
+def list_studies(store: StoreDep, cfg: ConfigDep, who: CurrentPrincipal,
                  state: Annotated[Optional[State], Query(description="only studies in this state")] = None,
                  limit: Annotated[int, Query(ge=1, le=1000)] = 50,
                  offset: Annotated[int, Query(ge=0, le=2 ** 62)] = 0) -> StudyPage:
     """The token's studies, newest first, filtered by state, paginated (limit, offset)."""
-    cfg = request.app.state.config
     limit = min(limit, cfg.page_size_max)
-    rows, total = _store(request).query_studies(None if who.sees_all else who.name, state, limit, offset)
+    rows, total = store.query_studies(None if who.sees_all else who.name, state, limit, offset)
     items = [_summary(r, {k: r[k] for k in ("pending", "running", "complete", "failed")}) for r in rows]
     nxt = None
     if offset + limit < total:
@@ -181,26 +178,23 @@ def study_detail(store: Store, row: dict) -> StudyDetail:
 
 
 @router.get("/{study_id}", response_model=StudyDetail, responses={**AUTH, **NOT_FOUND})
-def get_study(request: Request, study_id: StudyId, who: CurrentPrincipal) -> StudyDetail:
+def get_study(store: StoreDep, study_id: StudyId, who: CurrentPrincipal) -> StudyDetail:
     """State, progress (stored: it survives restarts), best point per objective, Pareto summary."""
-    store = _store(request)
     return study_detail(store, _study_row(store, study_id, who))
 
 
 @router.post("/{study_id}/cancel", response_model=Cancelled,
              responses={**AUTH, **NOT_FOUND, 403: {"description": "read-only token"},
                         409: {"description": "the study has already finished"}})
-def cancel_study(request: Request, study_id: StudyId, who: CurrentSubmitter) -> Cancelled:
+def cancel_study(store: StoreDep, relay: RelayDep, study_id: StudyId, who: CurrentSubmitter) -> Cancelled:
     """Cancel a study: its pending tasks end now, running ones at their worker's next check."""
-    store = _store(request)
     _study_row(store, study_id, who)
     final = store.cancel_study(study_id)
     if final is not None:
         raise HTTPException(status_code=409, detail=f"study {study_id} has already finished ({final})")
     evs = store.events(study_id, 0, limit=1, kinds=("study_cancelled",), newest=True)
-    relay = request.app.state.relay
-    if evs and relay.loop is not None:
-        relay.loop.call_soon_threadsafe(relay.notify, evs[0])
+    if evs:
+        relay.notify(evs[0])
     return Cancelled(id=study_id, state="cancelled", tasks=TaskCounts(**store.task_counts(study_id)))
 
 
@@ -216,7 +210,7 @@ def _sse(ev: dict, extra: Optional[dict] = None) -> bytes:
 @router.get("/{study_id}/events", responses={
     **AUTH, **NOT_FOUND, 200: {"content": {"text/event-stream": {}},
                                "description": "Server-Sent Events: id = stored event id, event = kind, data = JSON"}})
-async def study_events(request: Request, study_id: StudyId, who: CurrentPrincipal,
+async def study_events(store: StoreDep, cfg: ConfigDep, relay: RelayDep, study_id: StudyId, who: CurrentPrincipal,
                        last_event_id: Annotated[Optional[int], Header(ge=0, le=MAX_ID, alias="Last-Event-ID")] = None,
                        after: Annotated[Optional[int], Query(ge=0, le=MAX_ID,
                                                              description="like Last-Event-ID")] = None,
@@ -226,10 +220,20 @@ async def study_events(request: Request, study_id: StudyId, who: CurrentPrincipa
 
     Resumes after ``Last-Event-ID`` (or ``?after=``); ends after the study's terminal event
     (``study_done`` or ``study_cancelled``)."""
-    store = _store(request)
     await run_in_threadpool(_study_row, store, study_id, who)
-    cfg, relay = request.app.state.config, request.app.state.relay
     start = max(last_event_id or 0, after or 0)
+
+    async def stored(after: int, before: Optional[int] = None):
+        """The stored events after `after` (and before `before`), page by page, until none is left."""
+        while True:
+            evs = await run_in_threadpool(store.events, study_id, after, SSE_PAGE)
+            for ev in evs:
+                if before is not None and ev["event_id"] >= before:
+                    return
+                yield ev
+                after = ev["event_id"]
+            if len(evs) < SSE_PAGE:
+                return
 
     async def stream():
         last = start
@@ -241,15 +245,11 @@ async def study_events(request: Request, study_id: StudyId, who: CurrentPrincipa
             while time.monotonic() < end_at:
                 row = await run_in_threadpool(store.get_study, study_id)
                 finished = public_state(row) in TERMINAL
-                while True:  # catch up from the store
-                    evs = await run_in_threadpool(store.events, study_id, last, 500)
-                    for ev in evs:
-                        yield _sse(ev)
-                        last = ev["event_id"]
-                        if ev["kind"] in TERMINAL_EVENTS:
-                            return
-                    if len(evs) < 500:
-                        break
+                async for ev in stored(last):  # catch up from the store
+                    yield _sse(ev)
+                    last = ev["event_id"]
+                    if ev["kind"] in TERMINAL_EVENTS:
+                        return
                 if finished or not follow:
                     return
                 try:
@@ -261,10 +261,8 @@ async def study_events(request: Request, study_id: StudyId, who: CurrentPrincipa
                     continue
                 if ev["event_id"] <= last:
                     continue
-                gap = await run_in_threadpool(store.events, study_id, last, 500)
-                for g in gap:  # what the multicast lost or what came before, in order
-                    if g["event_id"] >= ev["event_id"]:
-                        break
+                # what the multicast lost, a full relay queue dropped or came before: in order, every page
+                async for g in stored(last, before=ev["event_id"]):
                     yield _sse(g)
                     last = g["event_id"]
                     if g["kind"] in TERMINAL_EVENTS:
@@ -289,10 +287,9 @@ AllPoints = Annotated[bool, Query(description="every task's point, dominated and
 
 @router.get("/{study_id}/pareto.csv", response_class=Response,
             responses={**AUTH, **NOT_FOUND, 200: {"content": {"text/csv": {}}}})
-def pareto_csv(request: Request, study_id: StudyId, who: CurrentPrincipal, all: AllPoints = False) -> Response:
+def pareto_csv(store: StoreDep, study_id: StudyId, who: CurrentPrincipal, all: AllPoints = False) -> Response:
     """The non-dominated points (design, objectives, reported quantities) as CSV, one row a point."""
     from vtvl.study.runner import pareto_frame
-    store = _store(request)
     _study_row(store, study_id, who)
     df = pareto_frame(store, study_id, all_points=all)
     return Response(df.to_csv(index=False), media_type="text/csv",
@@ -301,10 +298,9 @@ def pareto_csv(request: Request, study_id: StudyId, who: CurrentPrincipal, all: 
 
 @router.get("/{study_id}/pareto.parquet", response_class=Response,
             responses={**AUTH, **NOT_FOUND, 200: {"content": {"application/vnd.apache.parquet": {}}}})
-def pareto_parquet(request: Request, study_id: StudyId, who: CurrentPrincipal, all: AllPoints = False) -> Response:
+def pareto_parquet(store: StoreDep, study_id: StudyId, who: CurrentPrincipal, all: AllPoints = False) -> Response:
     """The same table as Parquet."""
     from vtvl.study.runner import pareto_frame
-    store = _store(request)
     _study_row(store, study_id, who)
     buf = io.BytesIO()
     pareto_frame(store, study_id, all_points=all).to_parquet(buf, index=False)
@@ -313,9 +309,8 @@ def pareto_parquet(request: Request, study_id: StudyId, who: CurrentPrincipal, a
 
 
 @router.get("/{study_id}/pareto.json", responses={**AUTH, **NOT_FOUND})
-def pareto_json(request: Request, study_id: StudyId, who: CurrentPrincipal, all: AllPoints = False) -> Response:
+def pareto_json(store: StoreDep, study_id: StudyId, who: CurrentPrincipal, all: AllPoints = False) -> Response:
     """The points with everything the store holds (non-finite numbers tagged as the store does)."""
-    store = _store(request)
     row = _study_row(store, study_id, who)
     pts = store.pareto_points(study_id, non_dominated_only=not all)
     body = {"study_id": study_id, "objectives": [o["metric"] for o in row["spec"]["objectives"]],
@@ -325,17 +320,16 @@ def pareto_json(request: Request, study_id: StudyId, who: CurrentPrincipal, all:
 
 
 @router.get("/{study_id}/report", response_class=HTMLResponse, responses={**AUTH, **NOT_FOUND})
-def report(request: Request, study_id: StudyId, who: CurrentPrincipal) -> HTMLResponse:
+def report(store: StoreDep, cfg: ConfigDep, cache: ReportsDep, study_id: StudyId,
+           who: CurrentPrincipal) -> HTMLResponse:
     """A self-contained HTML report: Pareto front in pairs of objectives, convergence, chosen designs'
     parameters, trajectory figures of the best point per objective (inline PNGs)."""
     from vtvl.study.report import build_report
-    store = _store(request)
     row = _study_row(store, study_id, who)
-    cache = request.app.state.reports
     key = (study_id, row["updated_at"], store.last_event_id(study_id))
     html = cache.get(key)
     if html is None:
-        html = build_report(store, study_id, trajectories=request.app.state.config.report_trajectories)
+        html = build_report(store, study_id, trajectories=cfg.report_trajectories)
         if public_state(row) in TERMINAL:
             cache.put(key, html)
     return HTMLResponse(html)

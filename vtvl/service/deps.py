@@ -1,0 +1,38 @@
+"""Typed dependencies of the routes: the store, the configuration, the relay, the report cache.
+
+The app factory (:func:`vtvl.service.main.create_app`) puts one of each on
+``app.state``; this is the only module that reads it. Routes take them as
+``Annotated`` aliases (``store: StoreDep``), so a route names what it uses
+and a test can override any of them (``app.dependency_overrides``).
+"""
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import Depends, Request
+
+from vtvl.service.config import ServiceConfig
+from vtvl.service.relay import Relay
+from vtvl.study.store import Store
+
+
+def get_config(request: Request) -> ServiceConfig:
+    return request.app.state.config
+
+
+def get_store(request: Request) -> Store:
+    return request.app.state.store
+
+
+def get_relay(request: Request) -> Relay:
+    return request.app.state.relay
+
+
+def get_reports(request: Request):
+    return request.app.state.reports
+
+
+ConfigDep = Annotated[ServiceConfig, Depends(get_config)]
+StoreDep = Annotated[Store, Depends(get_store)]
+RelayDep = Annotated[Relay, Depends(get_relay)]
+ReportsDep = Annotated[object, Depends(get_reports)]
