@@ -11,11 +11,16 @@ are stored in the database and published on LCM (``--lcm URL``) on the
 study's channel; the lifecycle events the store writes itself (task start /
 done / failed, study done) are published after the change.
 
-Between every two evaluations the worker checks whether it must stop: on
-SIGTERM (or SIGINT) it gives its task back to the queue without spending an
-attempt (:meth:`Store.release_task`) and exits 0; when the study was
-cancelled it ends the task as failed ('cancelled'); when its lease was taken
-over (it stalled longer than the lease) it drops the task. A worker killed
+The worker checks whether it must stop between every two evaluations, while
+a batch is planned, and every 0.25 s on its heartbeat thread, which also
+stops the flights under way (the executor's stop: a long flight ends at its
+next controller step through the core's stop callback): on SIGTERM (or
+SIGINT) it gives its task back to the queue without spending an attempt
+(:meth:`Store.release_task`) and exits 0; when the study was cancelled it
+ends the task as failed ('cancelled'); when its lease was taken over (it
+stalled longer than the lease) it drops the task. One evaluation has a
+wall-clock limit (``--eval-time-limit``, default 600 s): over it, the
+evaluation is a failure and its design infeasible. A worker killed
 with SIGKILL leaves its lease to expire; the next claim after that takes the
 task over (the evaluations already stored are replayed, not recomputed).
 
@@ -50,24 +55,46 @@ class StopTask(BaseException):
 
 
 class GuardedExecutor:
-    """An executor that asks ``check()`` before a batch and after every evaluation, and stops when told."""
+    """An executor that asks ``check()`` before a batch, while it is planned and after every evaluation,
+    and stops when told; :meth:`request_stop` (any thread) also stops the evaluations under way.
+    Every job carries the worker's time limit per evaluation (``time_limit_s``)."""
 
-    def __init__(self, inner, check):
+    def __init__(self, inner, check, time_limit_s: Optional[float] = None):
         self.inner, self.check = inner, check
         self.workers = inner.workers
+        self.time_limit_s = time_limit_s
         self.stopped: Optional[str] = None
 
     def _stop(self, reason: str):
         self.stopped = reason
         return StopTask(reason)
 
+    def request_stop(self, reason: str) -> None:
+        """Stop now: the running flights at their next controller step, the queued jobs at once."""
+        if self.stopped is None:
+            self.stopped = reason
+        stop = getattr(self.inner, "stop", None)
+        if stop is not None:
+            stop()
+
+    def check_planning(self) -> None:
+        """Asked by the runner while it builds a batch (a large one takes a while)."""
+        reason = self.stopped or self.check()
+        if reason:
+            raise self._stop(reason)
+
     def run(self, jobs: list[dict]):
         reason = self.stopped or self.check(force=True)
         if reason:
             raise self._stop(reason)
+        if self.time_limit_s:
+            jobs = [{**j, "time_limit_s": self.time_limit_s} for j in jobs]
         for rec in self.inner.run(jobs):
+            reason = self.stopped or self.check()
+            if reason and rec.get("lost"):
+                raise self._stop(reason)  # a flight cut short is no result: not stored
             yield rec  # the runner stores it before asking for the next one
-            reason = self.check()
+            reason = self.stopped or self.check()
             if reason:
                 raise self._stop(reason)
 
@@ -90,21 +117,38 @@ class _GuardedStore:
         return self._store.add_pareto_point(*args, **kwargs)
 
 
+WATCH_S = 0.25  # how often a running task asks whether it must stop (cancel, shutdown, lost lease)
+
+
 class _Heartbeat(threading.Thread):
-    def __init__(self, store: Store, task_id: int, owner: str, lease_s: float, every_s: float):
+    """Renews the lease every `every_s`; every WATCH_S asks `watch()` (the cancel / shutdown check)."""
+
+    def __init__(self, store: Store, task_id: int, owner: str, lease_s: float, every_s: float, watch=None):
         super().__init__(daemon=True, name=f"heartbeat-{task_id}")
         self.store, self.task_id, self.owner, self.lease_s, self.every_s = store, task_id, owner, lease_s, every_s
+        self.watch = watch
         self.stop = threading.Event()
         self.lost = False
         self.beats = 0
 
     def run(self) -> None:
-        while not self.stop.wait(self.every_s):
+        next_beat = time.monotonic() + self.every_s
+        while not self.stop.wait(min(WATCH_S, max(0.0, next_beat - time.monotonic()))):
+            if self.watch is not None:
+                try:
+                    self.watch()
+                except Exception:  # noqa: BLE001 - a busy database: ask again
+                    pass
+            if time.monotonic() < next_beat:
+                continue
+            next_beat = time.monotonic() + self.every_s
             try:
                 if self.store.heartbeat(self.task_id, self.owner, self.lease_s):
                     self.beats += 1
                 else:
                     self.lost = True
+                    if self.watch is not None:
+                        self.watch()
                     break
             except Exception:  # noqa: BLE001 - a busy database: the next beat tries again
                 pass
@@ -114,11 +158,13 @@ class _Heartbeat(threading.Thread):
 class Worker:
     def __init__(self, store: Store, executor, owner: Optional[str] = None, lcm_url: Optional[str] = None,
                  lease_s: float = 60.0, heartbeat_s: float = 10.0, poll_s: float = 1.0, max_attempts: int = 3,
-                 out=sys.stdout):
+                 out=sys.stdout, eval_time_limit_s: Optional[float] = None):
         self.store, self.executor = store, executor
         self.owner = owner or worker_id()
         self.lease_s, self.heartbeat_s, self.poll_s, self.max_attempts = lease_s, heartbeat_s, poll_s, max_attempts
         self.stop = threading.Event()
+        self.eval_time_limit_s = eval_time_limit_s
+        self.guard: Optional[GuardedExecutor] = None  # the running task's
         self.out = out
         self.publisher = None
         if lcm_url:
@@ -160,7 +206,17 @@ class Worker:
         pause = float(os.environ.get("VTVL_WORKER_PAUSE_AFTER_CLAIM_S", "0") or 0)
         if pause > 0:
             time.sleep(pause)
-        beat = _Heartbeat(self.store, tid, self.owner, self.lease_s, self.heartbeat_s)
+        guarded = GuardedExecutor(self.executor, lambda force=False: check(force), self.eval_time_limit_s)
+        self.guard = guarded
+        watch_store = Store(self.store.path)
+
+        def watch() -> None:  # on the heartbeat thread: stop the flights under way when told
+            reason = "shutdown" if self.stop.is_set() else ("lease lost" if beat.lost else None)
+            reason = reason or watch_store.should_stop(tid, self.owner)
+            if reason:
+                guarded.request_stop(reason)
+
+        beat = _Heartbeat(watch_store, tid, self.owner, self.lease_s, self.heartbeat_s, watch)
         beat.start()
         rs = load_study(self.store.get_study(sid)["spec"])
         st = rs.study
@@ -198,7 +254,6 @@ class Worker:
                     "task_key": task["task_key"], "best_objective": last["best"],
                     "evaluations_done": ev["evaluations_done"], "evaluations_total": ev["evaluations_total"]})
 
-        guarded = GuardedExecutor(self.executor, check)
         mark = self.store.last_event_id(sid)
         try:
             result = solve_task(rs, task, _GuardedStore(self.store, guarded), sid, guarded, on_progress, progress)
@@ -206,6 +261,7 @@ class Worker:
                 raise StopTask(guarded.stopped)
         except StopTask as e:
             beat.stop.set()
+            self.guard = None
             mark = self.store.last_event_id(sid)
             if e.reason == "shutdown":
                 self.store.release_task(tid, self.owner)
@@ -220,6 +276,7 @@ class Worker:
             return outcome
         except Exception as e:  # noqa: BLE001 - recorded on the task; the queue goes on
             beat.stop.set()
+            self.guard = None
             mark = self.store.last_event_id(sid)
             self.store.fail_task(tid, self.owner, f"{type(e).__name__}: {e}", retry=True,
                                  max_attempts=self.max_attempts)
@@ -227,6 +284,7 @@ class Worker:
             self.say(f"task {tid} failed: {type(e).__name__}: {e}")
             return "failed"
         beat.stop.set()
+        self.guard = None
         mark = self.store.last_event_id(sid)
         ok = self.store.complete_task(tid, self.owner, result)
         self._publish_lifecycle(sid, mark, tid)
@@ -267,10 +325,12 @@ def cmd_worker(args) -> int:
     store = Store(args.db)
     executor = InlineExecutor() if args.inline else make_executor(args.dask, args.workers)
     w = Worker(store, executor, owner=args.name, lcm_url=args.lcm, lease_s=args.lease, heartbeat_s=args.heartbeat,
-               poll_s=args.poll, max_attempts=args.max_attempts)
+               poll_s=args.poll, max_attempts=args.max_attempts, eval_time_limit_s=args.eval_time_limit or None)
 
     def on_signal(signum, frame):
         w.stop.set()
+        if w.guard is not None:  # the flights under way stop at their next controller step
+            w.guard.request_stop("shutdown")
 
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
@@ -295,5 +355,8 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--poll", type=float, default=1.0, help="idle queue poll period [s] (default 1)")
     p.add_argument("--max-attempts", type=int, default=3, help="claims before a task is failed (default 3)")
     p.add_argument("--exit-when-idle", action="store_true", help="exit when no task is claimable")
+    p.add_argument("--eval-time-limit", type=float, default=600.0, metavar="S",
+                   help="wall-clock limit of one evaluation [s]; over it the design is infeasible (default 600; "
+                        "0: none)")
     p.set_defaults(func=cmd_worker)
     return p

@@ -17,8 +17,10 @@ from typing import Literal, Optional
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 REPO = Path(__file__).resolve().parents[2]
+# the analytic problems with known optima; rosenbrock_failing (a simulator that raises on purpose) is
+# test-only and must be allowed explicitly
 DEFAULT_EVALUATORS = ["vtvl.study.evaluate:closed_loop", "vtvl.study.analytic:rosenbrock",
-                      "vtvl.study.analytic:rosenbrock_failing", "vtvl.study.analytic:two_quadratics"]
+                      "vtvl.study.analytic:two_quadratics"]
 
 
 class _Model(BaseModel):
@@ -52,6 +54,10 @@ class ServiceConfig(_Model):
     max_tasks_per_study: int = Field(default=256, ge=1)
     max_evaluations_per_task: int = Field(default=500, ge=1)  # the optimizer's budget
     max_seeds: int = Field(default=64, ge=1)
+    # work bounds: a study costs planned flights (the planner's evaluations) x simulated seconds per flight
+    max_flight_duration_s: float = Field(default=600.0, gt=0)        # one flight's simulated length [s]
+    max_flight_seconds_per_study: float = Field(default=2e6, gt=0)   # planned flights x flight seconds
+    max_flight_seconds_per_token: float = Field(default=1e7, gt=0)   # summed over an owner's queued studies
     page_size_max: int = Field(default=200, ge=1)
     study_dir: str = str(REPO / "jobs" / "studies")   # relative base paths of submitted studies start here
     files_root: str = str(REPO / "jobs")              # and must stay inside this tree

@@ -164,6 +164,32 @@ def evaluations_planned(rs, n_tasks: int) -> int:
     return per_request * st.optimizer.max_evaluations * n_tasks
 
 
+def flight_seconds(rs) -> float:
+    """Simulated seconds of one flight of the study (its scenario's duration, after base.duration_s)."""
+    return float(rs.scenario.get("duration_s") or 0.0)
+
+
+def check_cost(rs, n_tasks: int, cfg: ServiceConfig, queued_flight_s: float = 0.0) -> float:
+    """The study's cost (planned flights x flight seconds), refused above the service's bounds; returns it."""
+    dur = flight_seconds(rs)
+    field = "base.duration_s" if rs.study.base.duration_s is not None else "base.scenario.duration_s"
+    if dur > cfg.max_flight_duration_s:
+        raise SubmitError(field, f"a flight of {dur:g} s; this service flies at most {cfg.max_flight_duration_s:g} s")
+    flights = evaluations_planned(rs, n_tasks)
+    cost = flights * dur
+    if cost > cfg.max_flight_seconds_per_study:
+        raise SubmitError("optimizer.max_evaluations", (
+            f"the study plans {flights} flights ({n_tasks} tasks x {rs.study.optimizer.max_evaluations} requests x "
+            f"{flights // max(1, n_tasks * rs.study.optimizer.max_evaluations)} flights a request) of {dur:g} s: "
+            f"{cost:.4g} flight seconds; this service takes at most {cfg.max_flight_seconds_per_study:.4g} a study "
+            "(fewer variables, seeds, tasks or requests, or shorter flights)"))
+    if queued_flight_s + cost > cfg.max_flight_seconds_per_token:
+        raise SubmitError("", f"{cost:.4g} flight seconds on top of the {queued_flight_s:.4g} this token has queued "
+                              f"exceed its limit of {cfg.max_flight_seconds_per_token:.4g}; wait for a study or "
+                              "cancel one")
+    return cost
+
+
 def prepare(doc: Any, cfg: ServiceConfig):
     """(resolved study, planned tasks) of a submitted document, or SubmitError / StudyFileError."""
     from vtvl.study.model import StudyFileError, load_study

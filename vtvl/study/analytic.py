@@ -5,7 +5,7 @@ return metrics like the closed-loop evaluator does, so the runner, the store
 and the executors are exercised on the same path as real flights.
 
 Test hooks (environment): ``VTVL_STUDY_ANALYTIC_SLEEP_S`` makes each call
-take that long; ``VTVL_STUDY_CALL_LOG`` names a file that gets one line per
+take that long (stopping early when its executor says so, like a flight); ``VTVL_STUDY_CALL_LOG`` names a file that gets one line per
 call (the design and seed), to count computations across processes.
 """
 from __future__ import annotations
@@ -17,8 +17,13 @@ import time
 
 def _hooks(case: dict, seed: int) -> None:
     delay = float(os.environ.get("VTVL_STUDY_ANALYTIC_SLEEP_S", "0") or 0)
-    if delay > 0:
-        time.sleep(delay)
+    if delay > 0:  # in slices, asking whether to stop, as a long flight does
+        from vtvl.study.evaluate import EvaluationStopped, stop_reason
+        end = time.monotonic() + delay
+        while (left := end - time.monotonic()) > 0:
+            if stop_reason():
+                raise EvaluationStopped(stop_reason())
+            time.sleep(min(left, 0.01))
     log = os.environ.get("VTVL_STUDY_CALL_LOG")
     if log:
         line = json.dumps({"design": case["design"], "seed": seed}, sort_keys=True) + "\n"

@@ -8,6 +8,16 @@ runner treats as infeasible).
 
 The default evaluator, :func:`closed_loop`, flies one closed-loop flight in
 the C++ core (`vtvl.simulate`, one C++ thread: the executor parallelises).
+
+Stopping (:func:`stop_reason`): an executor hands its processes a stop event
+(:func:`set_stop_event`: a ``threading.Event`` in-process, a
+``multiprocessing`` event in a pool); a job may carry ``time_limit_s``. An
+evaluator asks :func:`stop_reason` where it can - the closed loop once per
+controller step, through the core's stop callback - and gives up. A job
+stopped by the event (a cancel, a shutdown) comes back ``lost``: not a
+result, never stored, computed again by whoever runs it next. A job over its
+time limit is a ``failed`` evaluation (an infeasible design), stored like any
+other failure.
 """
 from __future__ import annotations
 
@@ -17,9 +27,35 @@ import os
 import socket
 import time
 import traceback
-from typing import Callable
+from typing import Callable, Optional
 
 _CACHE: dict[str, Callable] = {}
+_STOP: dict = {"event": None, "deadline": None, "limit_s": None}
+
+
+class EvaluationStopped(Exception):
+    """Raised by an evaluator that gave up because :func:`stop_reason` said so."""
+
+
+def set_stop_event(event) -> None:
+    """The event (threading or multiprocessing) that tells this process's evaluations to stop."""
+    _STOP["event"] = event
+
+
+def stop_reason() -> Optional[str]:
+    """'stopped' (the executor's stop event is set), 'time limit' (the job's), or None: go on."""
+    ev = _STOP["event"]
+    if ev is not None and ev.is_set():
+        return "stopped"
+    deadline = _STOP["deadline"]
+    if deadline is not None and time.monotonic() > deadline:
+        return "time limit"
+    return None
+
+
+def should_stop() -> bool:
+    """stop_reason() as the core's stop callback wants it."""
+    return stop_reason() is not None
 
 
 def resolve_evaluator(ref: str) -> Callable:
@@ -41,15 +77,28 @@ def evaluate_one(job: dict) -> dict:
     t0 = time.perf_counter()
     out = {"key": job["key"], "status": "ok", "metrics": None, "error": None,
            "worker": f"{socket.gethostname()}:{os.getpid()}"}
+    limit = job.get("time_limit_s")
+    _STOP["deadline"] = time.monotonic() + float(limit) if limit else None
+    _STOP["limit_s"] = limit
     try:
+        if stop_reason() == "stopped":
+            raise EvaluationStopped("stopped before it started")
         metrics = dict(resolve_evaluator(job["evaluator"])(job["case"], int(job["seed"])))
         out["metrics"] = metrics
         bad = _non_finite(metrics)
         if bad:
             out["status"], out["error"] = "diverged", "non-finite metric(s): " + ", ".join(sorted(bad))
     except Exception as e:  # noqa: BLE001 - every failure is a record, never a crash
+        why = stop_reason()
         out["status"] = "failed"
-        out["error"] = f"{type(e).__name__}: {e}\n{traceback.format_exc(limit=3)}"
+        if why == "stopped":  # a cancel or a shutdown: not a result of this design
+            out["error"], out["lost"] = f"stopped: {e}", True
+        elif why == "time limit":
+            out["error"] = f"over the time limit of {float(limit):g} s per evaluation ({e})"
+        else:
+            out["error"] = f"{type(e).__name__}: {e}\n{traceback.format_exc(limit=3)}"
+    finally:
+        _STOP["deadline"] = None
     out["wall_time_s"] = time.perf_counter() - t0
     return out
 
@@ -60,7 +109,7 @@ def closed_loop(case: dict, seed: int) -> dict:
     run = vtvl.simulate(case["scenario_label"], seeds=[seed], vehicle=case["vehicle"], controller=case["controller"],
                         scenario_file=case["scenario"], estimator=case.get("estimator", "ekf"),
                         nmpc_method=case.get("nmpc_method", ""), compute_delay_s=case.get("compute_delay_s", 0.01),
-                        threads=1, keep_trajectories=False)
+                        threads=1, keep_trajectories=False, stop=should_stop)
     m = dict(run.runs[0]["metrics"])
     m["stable"] = bool(m["stable"])
     return m

@@ -13,21 +13,54 @@ a ``failed`` record; ``run`` never raises for a single job.
 
 Both run the same `evaluate_one`, so a result does not depend on where it
 was computed.
+
+``executor.stop()`` (any thread) ends a batch early: queued jobs are
+cancelled and running ones see their stop event (`vtvl.study.evaluate`),
+so a long flight ends within one controller step; both come back ``lost``.
+The next ``run`` starts afresh. A local pool's processes die with their
+worker: each asks the kernel for SIGKILL when its parent dies
+(``PR_SET_PDEATHSIG``; the forkserver they are forked from exits when the
+worker does), so a ``kill -9`` or an OOM kill of the worker leaves nothing
+running.
 """
 from __future__ import annotations
 
 import concurrent.futures as cf
+import ctypes
 import multiprocessing as mp
 import os
+import signal
+import sys
+import threading
 from typing import Iterable, Iterator, Optional, Protocol
 
-from vtvl.study.evaluate import evaluate_one
+from vtvl.study.evaluate import evaluate_one, set_stop_event
+
+PR_SET_PDEATHSIG = 1
+
+
+def die_with_parent() -> bool:
+    """Ask the kernel to SIGKILL this process when its parent dies (Linux); False where unsupported."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+def _pool_init(stop_event) -> None:
+    die_with_parent()
+    set_stop_event(stop_event)
 
 
 class Executor(Protocol):
     workers: int
 
     def run(self, jobs: list[dict]) -> Iterator[dict]: ...
+
+    def stop(self) -> None: ...
 
     def close(self) -> None: ...
 
@@ -44,9 +77,20 @@ class InlineExecutor:
 
     workers = 1
 
+    def __init__(self):
+        self._stop = threading.Event()
+
     def run(self, jobs: list[dict]) -> Iterator[dict]:
+        self._stop.clear()
+        set_stop_event(self._stop)
         for job in jobs:
+            if self._stop.is_set():
+                yield _lost(job, "stopped")
+                continue
             yield evaluate_one(job)
+
+    def stop(self) -> None:
+        self._stop.set()
 
     def close(self) -> None:
         pass
@@ -69,17 +113,27 @@ class LocalExecutor:
             raise ValueError("context must be 'forkserver' or 'spawn' (fork is unsafe with the core's threads)")
         self.context = context
         self._pool: Optional[cf.ProcessPoolExecutor] = None
+        self._stop = mp.get_context(context).Event()
+        self._futures: dict = {}
 
     def _get_pool(self) -> cf.ProcessPoolExecutor:
         if self._pool is None:
-            self._pool = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context(self.context))
+            self._pool = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context(self.context),
+                                                initializer=_pool_init, initargs=(self._stop,))
         return self._pool
+
+    def stop(self) -> None:
+        self._stop.set()
+        for fut in list(self._futures):
+            fut.cancel()
 
     def run(self, jobs: list[dict]) -> Iterator[dict]:
         if not jobs:
             return
+        self._stop.clear()
         pool = self._get_pool()
         futures = {pool.submit(evaluate_one, job): job for job in jobs}
+        self._futures = futures
         broken = False
         for fut in cf.as_completed(futures):
             try:
@@ -87,6 +141,8 @@ class LocalExecutor:
             except cf.process.BrokenProcessPool as e:
                 broken = True
                 yield _lost(futures[fut], f"worker process died: {e}")
+            except cf.CancelledError:
+                yield _lost(futures[fut], "stopped")
             except Exception as e:  # noqa: BLE001
                 yield _lost(futures[fut], f"{type(e).__name__}: {e}")
         if broken:  # a dead worker breaks the pool for good: start a fresh one next time
@@ -123,6 +179,7 @@ class DaskExecutor:
         if not jobs:
             return
         futures = self.client.map(evaluate_one, jobs, pure=False, key=[f"vtvl-eval-{j['key']}" for j in jobs])
+        self._futures = futures
         by_key = {f.key: j for f, j in zip(futures, jobs)}
         for fut in as_completed(futures):
             try:
@@ -131,6 +188,10 @@ class DaskExecutor:
                 yield _lost(by_key[fut.key], f"dask: {type(e).__name__}: {e}")
             finally:
                 fut.release()
+
+    def stop(self) -> None:  # queued jobs only: a Dask worker's running flight ends on its own
+        for fut in list(getattr(self, "_futures", [])):
+            fut.cancel()
 
     def close(self) -> None:
         if self._own:

@@ -199,7 +199,10 @@ class TaskProblem:
         """One batch: every point x every seed, cached evaluations from the store, the rest on the executor."""
         designs = []
         jobs: dict[str, dict] = {}
+        planning = getattr(self.executor, "check_planning", None)  # a worker's: cancel and shutdown, promptly
         for z in zs:
+            if planning is not None:
+                planning()
             values = self.physical(z)
             docs = self.rs.design_documents(values)
             case, chash = self._case(values, docs)

@@ -224,7 +224,7 @@ class Store:
     # -- studies
     def create_study(self, name: str, study_hash: str, spec: dict, code_version: str,
                      tasks: Iterable[tuple[str, dict]], owner: Optional[str] = None,
-                     evaluations_total: Optional[int] = None) -> int:
+                     evaluations_total: Optional[int] = None, flight_seconds_planned: Optional[float] = None) -> int:
         """Insert a study and its tasks, or return the id of the study with this hash."""
         now = time.time()
         with self.transaction() as c:
@@ -232,9 +232,9 @@ class Store:
             if row is not None:
                 return int(row[0])
             sid = c.execute("INSERT INTO studies (name, study_hash, spec_json, code_version, created_at, updated_at, "
-                            "owner, evaluations_total) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
-                            (name, study_hash, encode(spec), code_version, now, now, owner, evaluations_total)
-                            ).lastrowid
+                            "owner, evaluations_total, flight_seconds_planned) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                            (name, study_hash, encode(spec), code_version, now, now, owner, evaluations_total,
+                             flight_seconds_planned)).lastrowid
             c.executemany("INSERT INTO tasks (study_id, task_key, spec_json, created_at) VALUES (?, ?, ?, ?)",
                           [(sid, key, encode(tspec), now) for key, tspec in tasks])
             return int(sid)
@@ -348,6 +348,12 @@ class Store:
         return self._conn().execute(
             "SELECT COUNT(*) FROM studies WHERE owner IS ? AND state IN ('pending', 'running') "
             "AND cancelled_at IS NULL", (owner,)).fetchone()[0]
+
+    def flight_seconds_queued(self, owner: Optional[str]) -> float:
+        """The planned flight seconds of an owner's pending and running studies (the per-token cost bound)."""
+        return float(self._conn().execute(
+            "SELECT COALESCE(SUM(flight_seconds_planned), 0) FROM studies WHERE owner IS ? "
+            "AND state IN ('pending', 'running') AND cancelled_at IS NULL", (owner,)).fetchone()[0])
 
     def queue_counts(self) -> dict:
         """Tasks of the whole store by state."""

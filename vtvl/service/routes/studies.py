@@ -70,7 +70,8 @@ async def submit_study(request: Request, who: CurrentSubmitter, cfg: ConfigDep, 
 def _submit(cfg: ServiceConfig, store: Store, who: Principal, body: bytes) -> JSONResponse:
     from vtvl.schemas import loads_document
     from vtvl._core import InputError
-    from vtvl.service.submit import MAX_DEPTH, SubmitError, evaluations_planned, owner_hash, prepare, relative_paths
+    from vtvl.service.submit import (MAX_DEPTH, SubmitError, check_cost, evaluations_planned, owner_hash, prepare,
+                                     relative_paths)
     from vtvl.study.runner import code_version
     queued = store.count_queued(who.name)
     if queued >= cfg.max_queued_per_token:
@@ -95,8 +96,14 @@ def _submit(cfg: ServiceConfig, store: Store, who: Principal, body: bytes) -> JS
     key = owner_hash(rs.hash, who.name)
     existing = store.find_study(key)
     planned = evaluations_planned(rs, len(tasks))
+    if existing is None:
+        try:
+            cost = check_cost(rs, len(tasks), cfg, store.flight_seconds_queued(who.name))
+        except SubmitError as e:
+            return _invalid(e.path, e.message, "cost_limit")
     sid = existing if existing is not None else store.create_study(
-        rs.name, key, rs.resolved_doc, code_version(), tasks, owner=who.name, evaluations_total=planned)
+        rs.name, key, rs.resolved_doc, code_version(), tasks, owner=who.name, evaluations_total=planned,
+        flight_seconds_planned=cost)
     row = store.get_study(sid)
     out = StudyCreated(id=sid, name=row["name"], state=public_state(row), tasks=len(tasks),
                        evaluations_planned=planned, existing=existing is not None, location=f"/v1/studies/{sid}")
