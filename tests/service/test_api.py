@@ -30,7 +30,8 @@ def test_health_and_openapi(client):
     r = client.get("/v1/health")
     assert r.status_code == 200
     h = r.json()
-    assert h["status"] == "ok" and h["schema_version"] == 2 and h["local_mode"] is True
+    from vtvl.study.store import migrations
+    assert h["status"] == "ok" and h["schema_version"] == max(n for n, _ in migrations()) and h["local_mode"] is True
     spec = client.get("/openapi.json").json()
     paths = set(spec["paths"])
     for p in ("/v1/studies", "/v1/studies/{study_id}", "/v1/studies/{study_id}/cancel",
