@@ -169,10 +169,12 @@ def flight_seconds(rs) -> float:
     return float(rs.scenario.get("duration_s") or 0.0)
 
 
-def check_cost(rs, n_tasks: int, cfg: ServiceConfig, queued_flight_s: float = 0.0) -> float:
-    """The study's cost (planned flights x flight seconds), refused above the service's bounds; returns it."""
+def check_cost(rs, n_tasks: int, cfg: ServiceConfig, queued_flight_s: float = 0.0,
+               field: str = "base.duration_s") -> float:
+    """The study's cost (planned flights x flight seconds), refused above the service's bounds; returns it.
+
+    `field` names where the flight's duration came from (base.duration_s or the scenario's)."""
     dur = flight_seconds(rs)
-    field = "base.duration_s" if rs.study.base.duration_s is not None else "base.scenario.duration_s"
     if dur > cfg.max_flight_duration_s:
         raise SubmitError(field, f"a flight of {dur:g} s; this service flies at most {cfg.max_flight_duration_s:g} s")
     flights = evaluations_planned(rs, n_tasks)

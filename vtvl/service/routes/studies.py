@@ -98,7 +98,8 @@ def _submit(cfg: ServiceConfig, store: Store, who: Principal, body: bytes) -> JS
     planned = evaluations_planned(rs, len(tasks))
     if existing is None:
         try:
-            cost = check_cost(rs, len(tasks), cfg, store.flight_seconds_queued(who.name))
+            field = "base.duration_s" if "duration_s" in doc["base"] else "base.scenario.duration_s"
+            cost = check_cost(rs, len(tasks), cfg, store.flight_seconds_queued(who.name), field)
         except SubmitError as e:
             return _invalid(e.path, e.message, "cost_limit")
     sid = existing if existing is not None else store.create_study(
