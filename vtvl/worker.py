@@ -64,6 +64,7 @@ class GuardedExecutor:
         self.workers = inner.workers
         self.time_limit_s = time_limit_s
         self.stopped: Optional[str] = None
+        self.cut_short: Optional[str] = None  # the error of an evaluation the stop ended under way
 
     def _stop(self, reason: str):
         self.stopped = reason
@@ -92,6 +93,7 @@ class GuardedExecutor:
         for rec in self.inner.run(jobs):
             reason = self.stopped or self.check()
             if reason and rec.get("lost"):
+                self.cut_short = rec.get("error")
                 raise self._stop(reason)  # a flight cut short is no result: not stored
             yield rec  # the runner stores it before asking for the next one
             reason = self.stopped or self.check()
@@ -272,7 +274,9 @@ class Worker:
             else:
                 outcome = "lost"
             self._publish_lifecycle(sid, mark, tid)
-            self.say(f"task {tid} {outcome} ({e.reason})")
+            self.say(f"task {tid} {outcome} ({e.reason})"
+                     + (f"; an evaluation under way ended: {guarded.cut_short.splitlines()[0]}" if guarded.cut_short
+                        else ""))
             return outcome
         except Exception as e:  # noqa: BLE001 - recorded on the task; the queue goes on
             beat.stop.set()

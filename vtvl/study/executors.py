@@ -19,9 +19,10 @@ cancelled and running ones see their stop event (`vtvl.study.evaluate`),
 so a long flight ends within one controller step; both come back ``lost``.
 The next ``run`` starts afresh. A local pool's processes die with their
 worker: each asks the kernel for SIGKILL when its parent dies
-(``PR_SET_PDEATHSIG``; the forkserver they are forked from exits when the
-worker does), so a ``kill -9`` or an OOM kill of the worker leaves nothing
-running.
+(``PR_SET_PDEATHSIG``) and watches the worker's pidfd (with 'forkserver'
+their parent is the forkserver, which lives as long as any of them does);
+the forkserver and the resource tracker then exit on their own, so a
+``kill -9`` or an OOM kill of the worker leaves nothing running.
 """
 from __future__ import annotations
 
@@ -29,9 +30,11 @@ import concurrent.futures as cf
 import ctypes
 import multiprocessing as mp
 import os
+import select
 import signal
 import sys
 import threading
+import time
 from typing import Iterable, Iterator, Optional, Protocol
 
 from vtvl.study.evaluate import evaluate_one, set_stop_event
@@ -50,8 +53,35 @@ def die_with_parent() -> bool:
         return False
 
 
-def _pool_init(stop_event) -> None:
-    die_with_parent()
+def die_with(pid: int) -> None:
+    """SIGKILL this process as soon as process `pid` ends (a thread waiting on its pidfd; polling where
+    pidfds are missing). A forkserver's children need it: their parent is the forkserver, which itself
+    lives as long as any of them does."""
+    try:
+        fd = os.pidfd_open(pid)
+    except (AttributeError, OSError):
+        fd = None
+
+    def wait_then_die() -> None:
+        if fd is not None:
+            select.select([fd], [], [])
+        else:
+            while True:
+                time.sleep(0.5)
+                try:
+                    os.kill(pid, 0)
+                except ProcessLookupError:
+                    break
+                except PermissionError:
+                    pass
+        os.kill(os.getpid(), signal.SIGKILL)
+
+    threading.Thread(target=wait_then_die, daemon=True, name=f"die-with-{pid}").start()
+
+
+def _pool_init(stop_event, worker_pid: int) -> None:
+    die_with_parent()  # the parent itself ('spawn')
+    die_with(worker_pid)  # the worker that owns the pool, whoever forked us ('forkserver')
     set_stop_event(stop_event)
 
 
@@ -119,7 +149,7 @@ class LocalExecutor:
     def _get_pool(self) -> cf.ProcessPoolExecutor:
         if self._pool is None:
             self._pool = cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context(self.context),
-                                                initializer=_pool_init, initargs=(self._stop,))
+                                                initializer=_pool_init, initargs=(self._stop, os.getpid()))
         return self._pool
 
     def stop(self) -> None:
