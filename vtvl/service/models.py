@@ -1,4 +1,9 @@
-"""Response schemas of the REST API (one family per resource)."""
+"""Response schemas of the REST API (one family per resource).
+
+One policy for non-finite numbers in every JSON response, event streams
+included: they are sent as ``null`` (:func:`finite`); the store alone keeps
+them tagged, for an exact round trip.
+"""
 from __future__ import annotations
 
 import math
@@ -72,6 +77,8 @@ class Progress(BaseModel):
     fraction: float = Field(description="tasks ended / tasks, plus the running tasks' evaluation fractions")
     evaluations_stored: int
     evaluations_planned: Optional[int]
+    flight_seconds_planned: Optional[float] = Field(None, description="the cost bound's measure: planned "
+                                                                      "flights x simulated seconds a flight")
     last_event_id: int = Field(description="the newest stored event (SSE id)")
     running: list[RunningTask]
 
@@ -104,6 +111,22 @@ class StudyDetail(StudySummary):
     pareto: ParetoSummary
     errors: list[TaskError]
     links: dict[str, str]
+
+
+class ParetoPoint(BaseModel):
+    task_id: int
+    design: dict[str, Optional[float]]
+    objectives: dict[str, Optional[float]]
+    constraints: dict[str, Any] = Field(description="label -> {value, lower, upper, g} (g <= 0: feasible)")
+    reported: dict[str, Optional[float]] = Field(description="beside the results: solve times, T/W, ...")
+    feasible: bool
+    dominated: bool
+
+
+class ParetoJson(BaseModel):
+    study_id: int
+    objectives: list[str]
+    points: list[ParetoPoint]
 
 
 class Cancelled(BaseModel):

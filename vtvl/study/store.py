@@ -251,6 +251,47 @@ class Store:
         d["spec"] = decode(d.pop("spec_json"))
         return d
 
+    _ROW_COLUMNS = ("study_id, name, study_hash, state, code_version, created_at, updated_at, owner, cancelled_at, "
+                    "evaluations_total, flight_seconds_planned, evaluations_stored")
+
+    def study_row(self, study_id: int) -> dict:
+        """A study's row without its document (cheap: what a status read needs)."""
+        row = self._conn().execute(f"SELECT {self._ROW_COLUMNS} FROM studies WHERE study_id = ?",
+                                   (int(study_id),)).fetchone()
+        if row is None:
+            raise KeyError(f"no study {study_id} in {self.path}")
+        return dict(row)
+
+    def study_spec(self, study_id: int) -> dict:
+        """A study's resolved document, decoded once per Store (it never changes once stored)."""
+        cache = self.__dict__.setdefault("_specs", {})
+        spec = cache.get(int(study_id))
+        if spec is None:
+            row = self._conn().execute("SELECT spec_json FROM studies WHERE study_id = ?", (int(study_id),)).fetchone()
+            if row is None:
+                raise KeyError(f"no study {study_id} in {self.path}")
+            spec = decode(row[0])
+            if len(cache) > 256:
+                cache.clear()
+            cache[int(study_id)] = spec
+        return spec
+
+    def task_states(self, study_id: int) -> list[dict]:
+        """The study's tasks without their documents and results: id, key, state, attempts, lease, error."""
+        rows = self._conn().execute("SELECT task_id, task_key, state, attempts, lease_owner, error FROM tasks "
+                                    "WHERE study_id = ? ORDER BY task_id", (int(study_id),)).fetchall()
+        return [dict(r) for r in rows]
+
+    def newest_task_event(self, task_id: int, kinds: Iterable[str]) -> Optional[dict]:
+        """The newest event of these kinds about one task (an index lookup per kind)."""
+        best = None
+        for kind in kinds:
+            r = self._conn().execute("SELECT event_id, data_json FROM study_events WHERE task_id = ? AND kind = ? "
+                                     "ORDER BY event_id DESC LIMIT 1", (int(task_id), kind)).fetchone()
+            if r is not None and (best is None or r[0] > best[0]):
+                best = (r[0], r[1])
+        return None if best is None else {"event_id": best[0], "data": decode(best[1])}
+
     def list_studies(self) -> list[dict]:
         rows = self._conn().execute(
             "SELECT s.study_id, s.name, s.state, s.created_at, "

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import asyncio
 import io
+import json
 import logging
 import time
 from typing import Annotated, Any, Optional
@@ -14,9 +15,9 @@ from starlette.concurrency import run_in_threadpool
 from vtvl.service.auth import CurrentPrincipal, CurrentSubmitter, Principal
 from vtvl.service.config import ServiceConfig
 from vtvl.service.deps import ConfigDep, RelayDep, ReportsDep, StoreDep
-from vtvl.service.models import (BestPoint, Cancelled, ParetoSummary, Progress, RunningTask, State, StudyCreated,
-                                 StudyDetail, StudyPage, StudySummary, TaskCounts, TaskError, finite)
-from vtvl.study.store import TERMINAL_EVENTS, Store, encode, public_state
+from vtvl.service.models import (Cancelled, ParetoJson, State, StudyCreated, StudyDetail, StudyPage, StudySummary,
+                                 TaskCounts, finite)
+from vtvl.study.store import TERMINAL_EVENTS, Store, public_state
 
 router = APIRouter(prefix="/v1/studies", tags=["studies"])
 log = logging.getLogger("vtvl.service")
@@ -31,7 +32,7 @@ SSE_PAGE = 500  # stored events read per query of an event stream
 
 def _study_row(store: Store, study_id: int, who: Principal) -> dict:
     try:
-        row = store.get_study(study_id)
+        row = store.study_row(study_id)
     except KeyError:
         raise HTTPException(status_code=404, detail=f"no study {study_id}") from None
     if not who.owns(row.get("owner")):
@@ -105,7 +106,7 @@ def _submit(cfg: ServiceConfig, store: Store, who: Principal, body: bytes) -> JS
     sid = existing if existing is not None else store.create_study(
         rs.name, key, rs.resolved_doc, code_version(), tasks, owner=who.name, evaluations_total=planned,
         flight_seconds_planned=cost)
-    row = store.get_study(sid)
+    row = store.study_row(sid)
     out = StudyCreated(id=sid, name=row["name"], state=public_state(row), tasks=len(tasks),
                        evaluations_planned=planned, existing=existing is not None, location=f"/v1/studies/{sid}")
     return JSONResponse(out.model_dump(), status_code=200 if existing is not None else 201,
@@ -142,53 +143,12 @@ def list_studies(store: StoreDep, cfg: ConfigDep, who: CurrentPrincipal,
 
 # ---------------------------------------------------------------------------------------------- one study
 
-def study_detail(store: Store, row: dict) -> StudyDetail:
-    sid = row["study_id"]
-    tasks = store.tasks(sid)
-    counts = {k: sum(1 for t in tasks if t["state"] == k) for k in ("pending", "running", "complete", "failed")}
-    names = [o["metric"] for o in row["spec"]["objectives"]]
-    running = []
-    frac = float(counts["complete"] + counts["failed"])
-    for t in tasks:
-        if t["state"] != "running":
-            continue
-        evs = store.events(sid, 0, limit=1, kinds=("iteration", "progress"), task_id=t["task_id"], newest=True)
-        d = evs[0]["data"] if evs else {}
-        rt = RunningTask(task_id=t["task_id"], task_key=t["task_key"], attempts=t["attempts"],
-                         lease_owner=t["lease_owner"], iteration=d.get("iteration"),
-                         evaluations_done=d.get("evaluations_done"), evaluations_total=d.get("evaluations_total"),
-                         best_objective=finite(d.get("best_objective")))
-        if rt.evaluations_done is not None and rt.evaluations_total:
-            frac += min(1.0, rt.evaluations_done / rt.evaluations_total)
-        running.append(rt)
-    points = store.pareto_points(sid)
-    best = []
-    for m in names:
-        cands = [p for p in points if isinstance(p["objectives"].get(m), float)]
-        if cands:
-            p = min(cands, key=lambda p: (p["objectives"][m], p["task_id"]))
-            best.append(BestPoint(metric=m, value=finite(p["objectives"][m]), task_id=p["task_id"],
-                                  design=finite(p["design"]), objectives=finite(p["objectives"])))
-    try:
-        hv, ref = store.hypervolume(sid)
-    except Exception:  # noqa: BLE001 - no finite reference yet
-        hv, ref = None, []
-    errors = [TaskError(task_id=t["task_id"], task_key=t["task_key"], state=t["state"], error=t["error"])
-              for t in tasks if t.get("error")]
-    progress = Progress(tasks_total=len(tasks), tasks_ended=counts["complete"] + counts["failed"],
-                        fraction=frac / len(tasks) if tasks else 1.0, evaluations_stored=store.count_evaluations(sid),
-                        evaluations_planned=row.get("evaluations_total"), last_event_id=store.last_event_id(sid),
-                        running=running)
-    s = _summary(row, counts)
-    return StudyDetail(**s.model_dump(), objectives=names, progress=progress, best=best,
-                       pareto=ParetoSummary(points=len(points), hypervolume=finite(hv), reference_point=finite(ref)),
-                       errors=errors, links=_links(sid))
-
-
 @router.get("/{study_id}", response_model=StudyDetail, responses={**AUTH, **NOT_FOUND})
 def get_study(store: StoreDep, study_id: StudyId, who: CurrentPrincipal) -> StudyDetail:
     """State, progress (stored: it survives restarts), best point per objective, Pareto summary."""
-    return study_detail(store, _study_row(store, study_id, who))
+    from vtvl.study.views import study_view
+    view = finite(study_view(store, _study_row(store, study_id, who)))
+    return StudyDetail(**view, links=_links(study_id))
 
 
 @router.post("/{study_id}/cancel", response_model=Cancelled,
@@ -212,7 +172,8 @@ def _sse(ev: dict, extra: Optional[dict] = None) -> bytes:
     data = dict(ev["data"])
     if extra:
         data.update(extra)
-    return f"id: {ev['event_id']}\nevent: {ev['kind']}\ndata: {encode(data)}\n\n".encode()
+    text = json.dumps(finite(data), allow_nan=False, sort_keys=True)  # non-finite as null, as every response
+    return f"id: {ev['event_id']}\nevent: {ev['kind']}\ndata: {text}\n\n".encode()
 
 
 @router.get("/{study_id}/events", responses={
@@ -251,7 +212,7 @@ async def study_events(store: StoreDep, cfg: ConfigDep, relay: RelayDep, study_i
             keepalive_at = time.monotonic() + cfg.sse_keepalive_s
             end_at = time.monotonic() + cfg.sse_max_stream_s
             while time.monotonic() < end_at:
-                row = await run_in_threadpool(store.get_study, study_id)
+                row = await run_in_threadpool(store.study_row, study_id)
                 finished = public_state(row) in TERMINAL
                 async for ev in stored(last):  # catch up from the store
                     yield _sse(ev)
@@ -316,15 +277,15 @@ def pareto_parquet(store: StoreDep, study_id: StudyId, who: CurrentPrincipal, al
                     headers={"Content-Disposition": f'attachment; filename="study-{study_id}-pareto.parquet"'})
 
 
-@router.get("/{study_id}/pareto.json", responses={**AUTH, **NOT_FOUND})
-def pareto_json(store: StoreDep, study_id: StudyId, who: CurrentPrincipal, all: AllPoints = False) -> Response:
-    """The points with everything the store holds (non-finite numbers tagged as the store does)."""
-    row = _study_row(store, study_id, who)
+@router.get("/{study_id}/pareto.json", response_model=ParetoJson, responses={**AUTH, **NOT_FOUND})
+def pareto_json(store: StoreDep, study_id: StudyId, who: CurrentPrincipal, all: AllPoints = False) -> ParetoJson:
+    """The points with everything the store holds (non-finite numbers as null, like every response)."""
+    _study_row(store, study_id, who)
     pts = store.pareto_points(study_id, non_dominated_only=not all)
-    body = {"study_id": study_id, "objectives": [o["metric"] for o in row["spec"]["objectives"]],
-            "points": [{k: p[k] for k in ("task_id", "design", "objectives", "constraints", "reported", "feasible",
-                                          "dominated")} for p in pts]}
-    return Response(encode(body), media_type="application/json")
+    return ParetoJson.model_validate(finite({
+        "study_id": study_id, "objectives": [o["metric"] for o in store.study_spec(study_id)["objectives"]],
+        "points": [{k: p[k] for k in ("task_id", "design", "objectives", "constraints", "reported", "feasible",
+                                      "dominated")} for p in pts]}))
 
 
 @router.get("/{study_id}/report", response_class=HTMLResponse, responses={**AUTH, **NOT_FOUND})

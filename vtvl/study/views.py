@@ -1,0 +1,69 @@
+"""One study as a status read shows it: state, progress, best point per objective, Pareto summary.
+
+The service's ``GET /v1/studies/{id}`` (and anything else that polls a
+study) reads it through :func:`study_view`. Its work does not grow with the
+study's size: the task list comes without documents or results, the
+evaluation count is the counter on the study's row (a trigger keeps it), a
+running task's newest progress is one index lookup, and the Pareto summary
+uses the non-dominated points only (one per task at most).
+"""
+from __future__ import annotations
+
+from typing import Any
+
+from vtvl.study import pareto as pareto_math
+from vtvl.study.store import Store, public_state
+
+COUNTED = ("pending", "running", "complete", "failed")
+
+
+def study_view(store: Store, row: dict) -> dict[str, Any]:
+    """The status of a study from its row (:meth:`Store.study_row`); plain data, non-finite floats kept."""
+    sid = row["study_id"]
+    spec = store.study_spec(sid)
+    tasks = store.task_states(sid)
+    counts = {k: sum(1 for t in tasks if t["state"] == k) for k in COUNTED}
+    names = [o["metric"] for o in spec["objectives"]]
+    running = []
+    frac = float(counts["complete"] + counts["failed"])
+    for t in tasks:
+        if t["state"] != "running":
+            continue
+        ev = store.newest_task_event(t["task_id"], ("iteration", "progress"))
+        d = ev["data"] if ev else {}
+        rt = {"task_id": t["task_id"], "task_key": t["task_key"], "attempts": t["attempts"],
+              "lease_owner": t["lease_owner"], "iteration": d.get("iteration"),
+              "evaluations_done": d.get("evaluations_done"), "evaluations_total": d.get("evaluations_total"),
+              "best_objective": d.get("best_objective")}
+        if rt["evaluations_done"] is not None and rt["evaluations_total"]:
+            frac += min(1.0, rt["evaluations_done"] / rt["evaluations_total"])
+        running.append(rt)
+    points = store.pareto_points(sid)
+    best = []
+    for m in names:
+        cands = [p for p in points if isinstance(p["objectives"].get(m), float)]
+        if cands:
+            p = min(cands, key=lambda p: (p["objectives"][m], p["task_id"]))
+            best.append({"metric": m, "value": p["objectives"][m], "task_id": p["task_id"], "design": p["design"],
+                         "objectives": p["objectives"]})
+    vectors = [[p["objectives"][m] for m in names] for p in points]
+    try:
+        ref = (spec.get("pareto") or {}).get("reference_point") or pareto_math.default_reference(vectors)
+        hv = pareto_math.hypervolume(vectors, ref) if ref else 0.0
+    except Exception:  # noqa: BLE001 - no finite reference yet
+        hv, ref = None, []
+    errors = [{"task_id": t["task_id"], "task_key": t["task_key"], "state": t["state"], "error": t["error"]}
+              for t in tasks if t.get("error")]
+    return {
+        "id": sid, "name": row["name"], "owner": row.get("owner"), "state": public_state(row),
+        "created_at": row["created_at"], "updated_at": row["updated_at"], "tasks": counts, "objectives": names,
+        "progress": {"tasks_total": len(tasks), "tasks_ended": counts["complete"] + counts["failed"],
+                     "fraction": frac / len(tasks) if tasks else 1.0,
+                     "evaluations_stored": int(row.get("evaluations_stored") or 0),
+                     "evaluations_planned": row.get("evaluations_total"),
+                     "flight_seconds_planned": row.get("flight_seconds_planned"),
+                     "last_event_id": store.last_event_id(sid), "running": running},
+        "best": best,
+        "pareto": {"points": len(points), "hypervolume": hv, "reference_point": list(ref or [])},
+        "errors": errors,
+    }
