@@ -11,11 +11,14 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import re
 import sys
 from collections import OrderedDict
 
 from fastapi import FastAPI, Request
+from fastapi.exception_handlers import http_exception_handler
 from fastapi.exceptions import RequestValidationError
+from starlette.exceptions import HTTPException as StarletteHTTPException
 from fastapi.responses import JSONResponse
 
 from vtvl.service.config import ServiceConfig, load_config
@@ -84,6 +87,21 @@ def create_app(config: ServiceConfig | None = None) -> FastAPI:
             detail.append({"loc": loc, "path": ".".join(str(x) for x in loc[1:]), "msg": e.get("msg", ""),
                            "type": e.get("type", "")})
         return JSONResponse(status_code=422, content={"detail": detail})
+
+    allow: list = []  # (path regex, methods) of the documented routes, built on the first 405
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http(request: Request, exc: StarletteHTTPException):
+        if exc.status_code == 405:  # Allow: every method of every route on this path, not the first one's
+            if not allow:
+                for path, ops in app.openapi()["paths"].items():
+                    rx = re.compile("^" + re.sub(r"\\\{[^/]+?\\\}", "[^/]+", re.escape(path)) + "$")
+                    methods = {m.upper() for m in ops}
+                    allow.append((rx, methods | ({"HEAD"} if "GET" in methods else set())))
+            methods = set().union(*[m for rx, m in allow if rx.match(request.url.path)])
+            if methods:
+                exc.headers = {**(exc.headers or {}), "Allow": ", ".join(sorted(methods))}
+        return await http_exception_handler(request, exc)
 
     app.include_router(health.router)
     app.include_router(studies.router)

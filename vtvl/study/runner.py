@@ -39,6 +39,7 @@ import numpy as np
 from vtvl.study import pareto as pareto_math
 from vtvl.study.model import (DESIGN_QUANTITIES, ResolvedStudy, Study, canonical_json, load_study)
 from vtvl.study.store import Store, worker_id
+from vtvl.study.tables import _flat_row, pareto_frame  # noqa: F401 - re-exported: vtvl.study.runner.pareto_frame
 
 ProgressCallback = Callable[[dict], None]
 FAILED_OBJECTIVE = 1e6  # the scalarised objective of a design without one successful seed
@@ -669,15 +670,6 @@ def design_map(store: Store, study_id: int) -> dict:
     return out
 
 
-def _flat_row(head: dict, design: dict, objectives: dict, reported: Optional[dict] = None) -> dict:
-    """One table row of a point: the head columns, then design.*, objective.* (and reported.*)."""
-    row = dict(head)
-    row.update({f"design.{k}": v for k, v in design.items()})
-    row.update({f"objective.{k}": v for k, v in objectives.items()})
-    row.update({f"reported.{k}": v for k, v in (reported or {}).items()})
-    return row
-
-
 def design_map_frame(store: Store, study_id: int):
     """design_map as a DataFrame: task_id, code_version, feasible, dominated, failed_seeds, design.*, objective.*."""
     import pandas as pd
@@ -685,13 +677,3 @@ def design_map_frame(store: Store, study_id: int):
     rows = [_flat_row({k: d[k] for k in head}, d["design"], d["objectives"])
             for d in design_map(store, study_id)["designs"]]
     return pd.DataFrame(rows, columns=None if rows else list(head))
-
-
-def pareto_frame(store: Store, study_id: int, all_points: bool = False):
-    """The study's Pareto points as a DataFrame: design, objectives, feasibility, reported columns."""
-    import pandas as pd
-    rows = []
-    for p in store.pareto_points(study_id, non_dominated_only=not all_points):
-        rows.append(_flat_row({"task_id": p["task_id"], "feasible": p["feasible"], "dominated": p["dominated"]},
-                              p["design"], p["objectives"], p["reported"]))
-    return pd.DataFrame(rows)

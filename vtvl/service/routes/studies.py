@@ -9,6 +9,7 @@ import time
 from typing import Annotated, Any, Optional
 
 from fastapi import APIRouter, Header, HTTPException, Path, Query, Request
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import HTMLResponse, JSONResponse, Response, StreamingResponse
 from starlette.concurrency import run_in_threadpool
 
@@ -53,15 +54,36 @@ def _links(sid: int) -> dict:
 
 # ---------------------------------------------------------------------------------------------- submit, list
 
+def study_body_schema() -> dict:
+    """The study JSON Schema (schemas/json/study.schema.json) as the OpenAPI request body: its local
+    ``$defs`` inlined (a ``$ref`` in OpenAPI resolves against the OpenAPI document, not the schema)."""
+    from vtvl.study.model import SCHEMA_FILE
+    schema = json.loads(SCHEMA_FILE.read_text())
+    defs = schema.pop("$defs", {})
+    for k in ("$schema", "$id"):
+        schema.pop(k, None)
+
+    def inline(node):
+        if isinstance(node, dict):
+            ref = node.get("$ref")
+            if isinstance(ref, str) and ref.startswith("#/$defs/"):
+                rest = {k: v for k, v in node.items() if k != "$ref"}
+                return {**inline(defs[ref[len("#/$defs/"):]]), **inline(rest)}
+            return {k: inline(v) for k, v in node.items()}
+        if isinstance(node, list):
+            return [inline(v) for v in node]
+        return node
+    return inline(schema)
+
+
 @router.post("", status_code=201, response_model=StudyCreated,
              responses={200: {"model": StudyCreated, "description": "the same study was already submitted"},
                         **AUTH, 403: {"description": "read-only token"},
                         413: {"description": "body over the size limit"},
                         422: {"description": "not a valid study: detail[0].path names the field"},
                         429: {"description": "too many queued studies for this token"}},
-             openapi_extra={"requestBody": {"required": True, "content": {"application/json": {"schema": {
-                 "type": "object", "description": "a study file (schemas/json/study.schema.json, vtvl.study/1)",
-                 "additionalProperties": True}}}}})
+             openapi_extra={"requestBody": {"required": True, "content": {"application/json": {
+                 "schema": study_body_schema()}}}})
 async def submit_study(request: Request, who: CurrentSubmitter, cfg: ConfigDep, store: StoreDep) -> Any:
     """Submit a study file as JSON. Validated; 422 names the field path; returns the id and a Location."""
     body = await request.body()
@@ -180,7 +202,10 @@ def _sse(ev: dict, extra: Optional[dict] = None) -> bytes:
     **AUTH, **NOT_FOUND, 200: {"content": {"text/event-stream": {}},
                                "description": "Server-Sent Events: id = stored event id, event = kind, data = JSON"}})
 async def study_events(store: StoreDep, cfg: ConfigDep, relay: RelayDep, study_id: StudyId, who: CurrentPrincipal,
-                       last_event_id: Annotated[Optional[int], Header(ge=0, le=MAX_ID, alias="Last-Event-ID")] = None,
+                       last_event_id: Annotated[Optional[str], Header(
+                           alias="Last-Event-ID", pattern=r"^(\s*|null|\d{1,19})$",
+                           description="the last event id seen (EventSource sends it on reconnect); empty or "
+                                       "'null': none")] = None,
                        after: Annotated[Optional[int], Query(ge=0, le=MAX_ID,
                                                              description="like Last-Event-ID")] = None,
                        follow: Annotated[bool, Query(description="false: send what is stored and end")] = True
@@ -190,7 +215,11 @@ async def study_events(store: StoreDep, cfg: ConfigDep, relay: RelayDep, study_i
     Resumes after ``Last-Event-ID`` (or ``?after=``); ends after the study's terminal event
     (``study_done`` or ``study_cancelled``)."""
     await run_in_threadpool(_study_row, store, study_id, who)
-    start = max(last_event_id or 0, after or 0)
+    seen = int(last_event_id) if last_event_id and last_event_id.strip().isdigit() else 0
+    if seen > MAX_ID:
+        raise RequestValidationError([{"loc": ("header", "Last-Event-ID"), "msg": f"at most {MAX_ID}",
+                                       "type": "less_than_equal", "input": last_event_id}])
+    start = max(seen, after or 0)
 
     async def stored(after: int, before: Optional[int] = None):
         """The stored events after `after` (and before `before`), page by page, until none is left."""
@@ -258,7 +287,7 @@ AllPoints = Annotated[bool, Query(description="every task's point, dominated and
             responses={**AUTH, **NOT_FOUND, 200: {"content": {"text/csv": {}}}})
 def pareto_csv(store: StoreDep, study_id: StudyId, who: CurrentPrincipal, all: AllPoints = False) -> Response:
     """The non-dominated points (design, objectives, reported quantities) as CSV, one row a point."""
-    from vtvl.study.runner import pareto_frame
+    from vtvl.study.tables import pareto_frame
     _study_row(store, study_id, who)
     df = pareto_frame(store, study_id, all_points=all)
     return Response(df.to_csv(index=False), media_type="text/csv",
@@ -269,7 +298,7 @@ def pareto_csv(store: StoreDep, study_id: StudyId, who: CurrentPrincipal, all: A
             responses={**AUTH, **NOT_FOUND, 200: {"content": {"application/vnd.apache.parquet": {}}}})
 def pareto_parquet(store: StoreDep, study_id: StudyId, who: CurrentPrincipal, all: AllPoints = False) -> Response:
     """The same table as Parquet."""
-    from vtvl.study.runner import pareto_frame
+    from vtvl.study.tables import pareto_frame
     _study_row(store, study_id, who)
     buf = io.BytesIO()
     pareto_frame(store, study_id, all_points=all).to_parquet(buf, index=False)
