@@ -3,7 +3,7 @@
     .venv/bin/python bench/service_bench.py [--only rest,lcm,store] [--requests N] [--clients N]
 
 1. REST: p50 / p99 latency of GET /v1/studies/{id} under load from loopback clients
-   (real uvicorn, a finished study of 4 tasks in the store).
+   (real uvicorn, a finished study of 4 tasks with 10,000 stored evaluations).
 2. LCM -> SSE: the delay from a worker-side publish (study_progress_t on the study's
    channel) to the SSE client receiving the relayed event. Needs LCM multicast: the
    bench re-runs this part inside `unshare -n` (loopback only) when it is root.
@@ -11,6 +11,8 @@
    `Store.put_evaluation` (one transaction each) and through 8 real `vtvl worker`
    processes on an analytic study (claims, optimizer, events included); beside Optuna's
    RDB storage on SQLite (8 processes, `study.optimize` of a trivial objective).
+4. Stop: the delay from a cancel (and from a SIGTERM) to the end of the task, while a real
+   `vtvl worker` (a process pool of one) flies a 600 s closed-loop flight (NMPC, scenario I).
 """
 from __future__ import annotations
 
@@ -45,7 +47,19 @@ def machine() -> str:
 
 # ---------------------------------------------------------------------------------------------- 1. REST
 
-def bench_rest(requests: int, clients: int) -> dict:
+def _fill_evaluations(store, sid: int, total: int) -> None:
+    """Top the study up to `total` stored evaluations (distinct keys, the shape the runner writes)."""
+    have = store.count_evaluations(sid)
+    with store.transaction() as conn:
+        for i in range(have, total):
+            conn.execute("INSERT INTO evaluations (eval_key, study_id, task_id, design_json, seed, code_version, "
+                         "status, metrics_json, error, wall_time_s, worker, created_at) "
+                         "VALUES (?, ?, NULL, ?, 0, 'bench', 'ok', ?, NULL, 0.001, 'bench', ?)",
+                         (f"bench-{sid}-{i}", sid, json.dumps({"x": i * 1e-4, "y": 0.0}),
+                          json.dumps({"f1": 1.0, "f2": 1.0, "stable": True}), time.time()))
+
+
+def bench_rest(requests: int, clients: int, stored_evaluations: int = 10000) -> dict:
     import httpx
     from e2e_helpers import Cluster
     from service_helpers import run_worker_inline, study
@@ -57,6 +71,7 @@ def bench_rest(requests: int, clients: int) -> dict:
         sid, _ = create_study(store, study("bench"))
         store._conn().execute("UPDATE studies SET owner = 'local'")
         run_worker_inline(c.db)
+        _fill_evaluations(store, sid, stored_evaluations)
         try:
             c.start_service()
             url = f"{c.url}/v1/studies/{sid}"
@@ -84,11 +99,53 @@ def bench_rest(requests: int, clients: int) -> dict:
             wall = time.perf_counter() - t0
         finally:
             c.close()
-    print(f"REST GET /v1/studies/{{id}}: {len(lat)} requests, {clients} keep-alive loopback clients: "
+    print(f"REST GET /v1/studies/{{id}} ({stored_evaluations} stored evaluations): {len(lat)} requests, "
+          f"{clients} keep-alive loopback clients: "
           f"p50 {pct(lat, 50) * 1e3:.2f} ms, p99 {pct(lat, 99) * 1e3:.2f} ms, max {max(lat) * 1e3:.1f} ms, "
           f"{len(lat) / wall:.0f} requests/s")
     return {"requests": len(lat), "clients": clients, "p50_s": pct(lat, 50), "p99_s": pct(lat, 99), "max_s": max(lat),
-            "requests_per_s": len(lat) / wall}
+            "requests_per_s": len(lat) / wall, "stored_evaluations": stored_evaluations}
+
+
+# ---------------------------------------------------------------------------------------------- 4. stop
+
+def bench_stop(repetitions: int = 3) -> dict:
+    """Seconds from a cancel / a SIGTERM to the end of a task whose worker is inside a long flight."""
+    import signal
+    from e2e_helpers import PYTHON, Proc, wait_for
+    from vtvl.study.runner import create_study
+    from vtvl.study.store import Store
+    sys.path.insert(0, str(REPO / "tests" / "e2e"))
+    from test_stop import long_flight_study
+    out = {"cancel_s": [], "sigterm_s": []}
+    with tempfile.TemporaryDirectory() as d:
+        for rep in range(repetitions):
+            for how in ("cancel", "sigterm"):
+                db = str(Path(d) / f"{how}-{rep}.db")
+                store = Store(db)
+                sid, _ = create_study(store, long_flight_study(f"stop-{how}-{rep}"))
+                w = Proc(f"{how}-{rep}", [PYTHON, "-m", "vtvl.cli", "worker", "--db", db, "--workers", "1",
+                                          "--lease", "60", "--heartbeat", "5", "--poll", "0.1"], Path(d))
+                try:
+                    wait_for(lambda: "claimed task" in w.text(), timeout_s=120, what="the claim")
+                    time.sleep(1.5)  # inside the flight (about 10 s of wall time)
+                    t0 = time.perf_counter()
+                    if how == "cancel":
+                        store.cancel_study(sid)
+                        wait_for(lambda: store.tasks(sid)[0]["state"] != "running", timeout_s=600, every_s=0.005,
+                                 what="the task to end")
+                    else:
+                        w.p.send_signal(signal.SIGTERM)
+                        w.p.wait(600)
+                    out[f"{how}_s"].append(time.perf_counter() - t0)
+                finally:
+                    w.close()
+    res = {k: {"median_s": statistics.median(v), "max_s": max(v), "n": len(v)} for k, v in out.items()}
+    print(f"stop inside a 600 s flight (`vtvl worker --workers 1`): cancel -> task ended median "
+          f"{res['cancel_s']['median_s'] * 1e3:.0f} ms (max {res['cancel_s']['max_s'] * 1e3:.0f} ms), SIGTERM -> "
+          f"worker exited median {res['sigterm_s']['median_s'] * 1e3:.0f} ms (max "
+          f"{res['sigterm_s']['max_s'] * 1e3:.0f} ms), {repetitions} each")
+    return res
 
 
 # ---------------------------------------------------------------------------------------------- 2. LCM -> SSE
@@ -265,7 +322,7 @@ def bench_store(per_worker: int, workers: int = 8) -> None:
 
 def main() -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--only", default="rest,lcm,store")
+    ap.add_argument("--only", default="rest,lcm,store,stop")
     ap.add_argument("--requests", type=int, default=4000)
     ap.add_argument("--clients", type=int, default=4)
     ap.add_argument("--events", type=int, default=300)
@@ -280,6 +337,8 @@ def main() -> int:
         bench_lcm(args.events)
     if "store" in parts:
         bench_store(args.evaluations)
+    if "stop" in parts:
+        bench_stop()
     return 0
 
 

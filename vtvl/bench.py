@@ -15,8 +15,9 @@ Parts (``--skip`` takes their names):
   and Monte Carlo flights per second of scenario II on all cores;
 - ``study``: evaluations per second of design studies (analytic evaluator:
   runner, NLopt and store; short closed-loop flights on all cores);
-- ``service``: the REST latency of GET /v1/studies/{id} (p50, p99) and the
-  LCM -> SSE delay (skipped, saying why, where `unshare -n` is not available)
+- ``service``: the REST latency of GET /v1/studies/{id} on a study of 10,000
+  stored evaluations (p50, p99), the delay of a cancel and of a SIGTERM inside
+  a long flight, and the LCM -> SSE delay (skipped, saying why, where `unshare -n` is not available)
   from bench/service_bench.py.
 
 Every item that fails is a row saying so; the table never stops on one.
@@ -223,13 +224,21 @@ def study_rows() -> list[dict]:
 def service_rows(quick: bool = False) -> list[dict]:
     mod = _load_bench_module("service_bench")
     rows = []
-    key, item = "rest_get_study", "service REST GET /v1/studies/{id}, 4 loopback clients"
+    key, item = "rest_get_study", "service REST GET /v1/studies/{id}, 10,000 evaluations, 4 loopback clients"
     try:
         r = mod.bench_rest(1000 if quick else 4000, 4)
         rows.append({"key": key, "item": item, "unit": "s", "median": r["p50_s"], "p99": r["p99_s"],
                      "per_second": r["requests_per_s"], "repetitions": r["requests"]})
     except Exception as e:
         rows.append(_error(key, item, e))
+    try:
+        r = mod.bench_stop(1 if quick else 3)
+        for how, label in (("cancel", "cancel -> task ended"), ("sigterm", "SIGTERM -> worker exited")):
+            rows.append({"key": f"stop_{how}", "item": f"service stop inside a 600 s flight: {label}", "unit": "s",
+                         "median": r[f"{how}_s"]["median_s"], "max": r[f"{how}_s"]["max_s"],
+                         "repetitions": r[f"{how}_s"]["n"]})
+    except Exception as e:
+        rows.append(_error("stop", "service stop inside a long flight", e))
     key, item = "lcm_sse_delay", "service LCM publish -> SSE receive"
     try:
         r = mod.bench_lcm(100 if quick else 300)

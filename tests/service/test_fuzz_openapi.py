@@ -9,7 +9,7 @@ the loaders, not only the first type check. Every response is checked
 (status < 500) and counted.
 
 ``make test`` runs a representative part (15 examples an operation and mode,
-about 1,500 requests); ``VTVL_TEST_FULL=1`` (``make test-full``) 100, over
+about 1,500 requests); ``VTVL_TEST_FULL=1`` (``make test-full``) 160, over
 2,000 requests in each of the with-token and without-token modes.
 """
 import os
@@ -30,7 +30,7 @@ from vtvl.study.runner import create_study  # noqa: E402
 from vtvl.study.store import Store  # noqa: E402
 
 FULL = os.environ.get("VTVL_TEST_FULL") == "1"
-EXAMPLES = 100 if FULL else 15
+EXAMPLES = 160 if FULL else 15
 MIN_REQUESTS = {"without_token": 2000 if FULL else 300, "with_token": 2000 if FULL else 300}
 ALICE = {"Authorization": f"Bearer {TOKENS[0]['token']}"}
 

@@ -44,7 +44,7 @@ def _unauthorized(msg: str) -> HTTPException:
     return HTTPException(status_code=401, detail=msg, headers={"WWW-Authenticate": "Bearer"})
 
 
-def principal(request: Request, cfg: ConfigDep) -> Principal:
+def _principal(request: Request, cfg) -> Principal:
     if cfg.local_mode:
         return Principal(LOCAL_USER, "submit")
     header = request.headers.get("authorization")
@@ -64,15 +64,20 @@ def principal(request: Request, cfg: ConfigDep) -> Principal:
     return Principal(found.name, found.scope)
 
 
-def optional_principal(request: Request, cfg: ConfigDep) -> Optional[Principal]:
+async def principal(request: Request, cfg: ConfigDep) -> Principal:
+    """The caller (async: a hash and a compare need no thread of the pool)."""
+    return _principal(request, cfg)
+
+
+async def optional_principal(request: Request, cfg: ConfigDep) -> Optional[Principal]:
     """The caller if it named a valid token (or in local mode), else None: for routes open to anyone."""
     try:
-        return principal(request, cfg)
+        return _principal(request, cfg)
     except HTTPException:
         return None
 
 
-def submitter(who: Annotated[Principal, Depends(principal)]) -> Principal:
+async def submitter(who: Annotated[Principal, Depends(principal)]) -> Principal:
     if not who.can_submit:
         raise HTTPException(status_code=403, detail=f"token {who.name!r} is read-only: it cannot submit or cancel")
     return who

@@ -3,7 +3,9 @@
 The app factory (:func:`vtvl.service.main.create_app`) puts one of each on
 ``app.state``; this is the only module that reads it. Routes take them as
 ``Annotated`` aliases (``store: StoreDep``), so a route names what it uses
-and a test can override any of them (``app.dependency_overrides``).
+and a test can override any of them (``app.dependency_overrides``). They are
+``async``: FastAPI runs a plain ``def`` dependency on the thread pool, a hop
+per dependency per request for what is an attribute read.
 """
 from __future__ import annotations
 
@@ -16,19 +18,19 @@ from vtvl.service.relay import Relay
 from vtvl.study.store import Store
 
 
-def get_config(request: Request) -> ServiceConfig:
+async def get_config(request: Request) -> ServiceConfig:
     return request.app.state.config
 
 
-def get_store(request: Request) -> Store:
+async def get_store(request: Request) -> Store:
     return request.app.state.store
 
 
-def get_relay(request: Request) -> Relay:
+async def get_relay(request: Request) -> Relay:
     return request.app.state.relay
 
 
-def get_reports(request: Request):
+async def get_reports(request: Request):
     return request.app.state.reports
 
 
