@@ -166,11 +166,13 @@ def list_studies(store: StoreDep, cfg: ConfigDep, who: CurrentPrincipal,
 # ---------------------------------------------------------------------------------------------- one study
 
 @router.get("/{study_id}", response_model=StudyDetail, responses={**AUTH, **NOT_FOUND})
-def get_study(store: StoreDep, study_id: StudyId, who: CurrentPrincipal) -> StudyDetail:
+async def get_study(store: StoreDep, study_id: StudyId, who: CurrentPrincipal) -> Response:
     """State, progress (stored: it survives restarts), best point per objective, Pareto summary."""
+    # On the event loop, no thread hop: the read is a few indexed queries whatever the study's size
+    # (vtvl.study.views), and a WAL reader never waits for a writer.
     from vtvl.study.views import study_view
     view = finite(study_view(store, _study_row(store, study_id, who)))
-    return StudyDetail(**view, links=_links(study_id))
+    return Response(StudyDetail(**view, links=_links(study_id)).model_dump_json(), media_type="application/json")
 
 
 @router.post("/{study_id}/cancel", response_model=Cancelled,
