@@ -2,10 +2,11 @@
 
 The LCM thread hands each message to the event loop (``call_soon_threadsafe``);
 every SSE client of that study gets it on its own bounded queue. A slow
-client whose queue is full misses the live copy, not the event: the SSE
-stream fills any gap from the store (``study_events``) before it sends a
-relayed message, and reads the store on a timer too, so multicast loss,
-a late connection or a service restart lose nothing.
+client whose queue is full loses the oldest live copy, not the event: the
+newest copy always gets in, and the SSE stream fills any gap from the store
+(``study_events``, page by page) before it sends a relayed message, and
+reads the store on a timer too, so a burst, multicast loss, a late
+connection or a service restart lose nothing.
 """
 from __future__ import annotations
 
@@ -50,11 +51,14 @@ class Relay:
 
     def _dispatch(self, ev: dict) -> None:
         for q in list(self.queues.get(int(ev["study_id"]), ())):
-            try:
-                q.put_nowait(ev)
-                self.relayed += 1
-            except asyncio.QueueFull:
-                self.dropped += 1
+            if q.full():  # drop the oldest live copy, never the newest: it wakes the stream's gap fill
+                try:
+                    q.get_nowait()
+                    self.dropped += 1
+                except asyncio.QueueEmpty:
+                    pass
+            q.put_nowait(ev)
+            self.relayed += 1
 
     def subscribe(self, study_id: int) -> asyncio.Queue:
         q: asyncio.Queue = asyncio.Queue(maxsize=1000)
