@@ -5,8 +5,9 @@ return metrics like the closed-loop evaluator does, so the runner, the store
 and the executors are exercised on the same path as real flights.
 
 Test hooks (environment): ``VTVL_STUDY_ANALYTIC_SLEEP_S`` makes each call
-take that long (stopping early when its executor says so, like a flight); ``VTVL_STUDY_CALL_LOG`` names a file that gets one line per
-call (the design and seed), to count computations across processes.
+take that long (stopping early when its executor says so, like a flight);
+``VTVL_STUDY_CALL_LOG`` names a file that gets one line per call (the design
+and seed), to count computations across processes.
 """
 from __future__ import annotations
 
