@@ -4,11 +4,12 @@
     app = create_app(load_config("deploy/config.example.toml"))
 
 Layout (tiny modules): ``config`` (settings and API tokens from a TOML
-file), ``auth`` (bearer tokens, local single-user mode), ``limits`` (request
-body size), ``relay`` (LCM progress -> SSE subscribers), ``submit`` (study
-validation for untrusted input), ``models`` (response schemas),
-``routes/`` (the REST v1 routes), ``main`` (the app factory and
-``vtvl serve``). The service uses ``vtvl.study``'s store; nothing in
+file), ``deps`` (the routes' typed dependencies: store, configuration,
+relay, report cache), ``auth`` (bearer tokens, local single-user mode),
+``limits`` (request body size), ``relay`` (LCM progress -> SSE
+subscribers), ``submit`` (study validation and work bounds for untrusted
+input), ``models`` (response schemas), ``routes/`` (the REST v1 routes),
+``main`` (the app factory and ``vtvl serve``). The service uses ``vtvl.study``'s store; nothing in
 ``vtvl.study`` imports the service.
 """
 
