@@ -263,3 +263,39 @@ def test_a_slow_client_whose_relay_queue_overflows_loses_no_event(cluster, tmp_p
     ids = [e["id"] for e in got]
     assert ids == stored, f"received {len(ids)} of {len(stored)} events"
     assert [e["data"]["n"] for e in got if e["event"] == "progress"] == list(range(5000))
+
+
+def test_restart_the_service_and_kill9_a_worker_of_a_cancelled_study(cluster, tmp_path):
+    """Issue 19, finding 3, end to end: the service restarts and the only worker dies with a task leased;
+    the study is cancelled meanwhile. The dead lease ends as cancelled (not `running` for ever, in the
+    study and in /v1/health), and a follower of the events gets every stored event, ending with the cancel."""
+    cluster.start_service()
+    sid = httpx.post(f"{cluster.url}/v1/studies", json=study("cancel-restart", divisions=3)).json()["id"]
+    got, reconnects = [], []
+    reader = threading.Thread(target=lambda: got.extend(
+        iter_events(cluster.url, sid, on_reconnect=reconnects.append)), daemon=True)
+    reader.start()
+    s = Store(cluster.db)
+    w = cluster.start_worker("doomed", SLOW)
+    wait_for(lambda: any(t["state"] == "running" for t in s.tasks(sid)) and s.count_evaluations(sid) >= 5,
+             what="a task under way")
+    cluster.service.kill9()
+    w.kill9()
+    wait_for(lambda: reconnects, what="the client noticing")
+    cluster.start_service()
+    assert httpx.post(f"{cluster.url}/v1/studies/{sid}/cancel").status_code == 200
+    assert any(t["state"] == "running" for t in s.tasks(sid)), "the dead worker's lease is still held"
+    survivor = cluster.start_worker("survivor", SLOW)
+    wait_for(lambda: all(t["state"] != "running" for t in s.tasks(sid)), timeout_s=120, what="the dead lease to end")
+    reader.join(120)
+    assert not reader.is_alive()
+    st = db_state(cluster.db, sid)
+    assert [e["id"] for e in got] == st["events"][:len(got)] and got[-1]["event"] == "study_cancelled"
+    assert all(t["state"] in ("complete", "failed") for t in st["tasks"])
+    assert [t["error"] for t in st["tasks"] if t["state"] == "failed"] and all(
+        t["error"] == "cancelled" for t in st["tasks"] if t["state"] == "failed")
+    assert s.events(sid, 0, 1000, kinds=("task_cancelled",)), "the dead lease's end is an event"
+    assert httpx.get(f"{cluster.url}/v1/studies/{sid}").json()["tasks"]["running"] == 0
+    assert httpx.get(f"{cluster.url}/v1/health").json()["tasks"]["running"] == 0
+    assert "claimed task" not in survivor.text()
+    assert survivor.term() == 0
