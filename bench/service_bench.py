@@ -124,11 +124,13 @@ def bench_stop(repetitions: int = 3) -> dict:
                 db = str(Path(d) / f"{how}-{rep}.db")
                 store = Store(db)
                 sid, _ = create_study(store, long_flight_study(f"stop-{how}-{rep}"))
+                calls = Path(d) / f"{how}-{rep}.calls"
                 w = Proc(f"{how}-{rep}", [PYTHON, "-m", "vtvl.cli", "worker", "--db", db, "--workers", "1",
-                                          "--lease", "60", "--heartbeat", "5", "--poll", "0.1"], Path(d))
+                                          "--lease", "60", "--heartbeat", "5", "--poll", "0.1"], Path(d),
+                         {"VTVL_STUDY_CALL_LOG": str(calls)})
                 try:
-                    wait_for(lambda: "claimed task" in w.text(), timeout_s=120, what="the claim")
-                    time.sleep(1.5)  # inside the flight (about 10 s of wall time)
+                    wait_for(lambda: calls.exists() and calls.read_text(), timeout_s=300, what="the flight")
+                    time.sleep(1.0)  # inside the flight (about 10 s of wall time)
                     t0 = time.perf_counter()
                     if how == "cancel":
                         store.cancel_study(sid)

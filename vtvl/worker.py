@@ -160,14 +160,14 @@ class _Heartbeat(threading.Thread):
 class Worker:
     def __init__(self, store: Store, executor, owner: Optional[str] = None, lcm_url: Optional[str] = None,
                  lease_s: float = 60.0, heartbeat_s: float = 10.0, poll_s: float = 1.0, max_attempts: int = 3,
-                 out=sys.stdout, eval_time_limit_s: Optional[float] = None):
+                 out=None, eval_time_limit_s: Optional[float] = None):
         self.store, self.executor = store, executor
         self.owner = owner or worker_id()
         self.lease_s, self.heartbeat_s, self.poll_s, self.max_attempts = lease_s, heartbeat_s, poll_s, max_attempts
         self.stop = threading.Event()
         self.eval_time_limit_s = eval_time_limit_s
         self.guard: Optional[GuardedExecutor] = None  # the running task's
-        self.out = out
+        self.out = out or sys.stdout
         self.publisher = None
         if lcm_url:
             from vtvl.progress_lcm import Publisher

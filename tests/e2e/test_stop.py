@@ -44,6 +44,11 @@ def long_flight_study(name: str, seeds=(0,)) -> dict:
     }
 
 
+def flight_under_way(calls: Path) -> bool:
+    """The evaluator wrote its line (VTVL_STUDY_CALL_LOG): the flight has started."""
+    return calls.exists() and calls.read_text().count("\n") >= 1
+
+
 def stopped_at(log: str) -> float:
     m = re.search(r"flight stopped by the caller at t = ([0-9.]+) s", log)
     assert m, log[-2000:]
@@ -55,11 +60,12 @@ def test_cancel_stops_a_long_flight_inside_it(tmp_path, pool):
     c = Cluster(tmp_path, lcm_url=None)
     store = Store(c.db)
     sid, _ = create_study(store, long_flight_study("cancel-flight"))
-    extra = ["--workers", "1"] if pool else []
+    calls = tmp_path / "calls.log"
+    env = {"VTVL_STUDY_CALL_LOG": str(calls)}
     try:
-        w = c.start_worker("w", lease_s=60, extra=extra) if not pool else _pool_worker(c, "w")
-        wait_for(lambda: "claimed task" in w.text(), timeout_s=120, what="the claim")
-        time.sleep(1.0)  # the flight is under way (it takes several seconds of wall time)
+        w = c.start_worker("w", env, lease_s=60) if not pool else _pool_worker(c, "w", env=env)
+        wait_for(lambda: flight_under_way(calls), timeout_s=300, what="the flight to start")
+        time.sleep(0.5)  # well inside it: the flight takes several seconds of wall time
         assert store.cancel_study(sid) is None
         wait_for(lambda: store.tasks(sid)[0]["state"] != "running", timeout_s=300, what="the task to end")
         assert w.term() == 0
@@ -73,11 +79,11 @@ def test_cancel_stops_a_long_flight_inside_it(tmp_path, pool):
     assert store.pareto_points(sid, non_dominated_only=False) == []
 
 
-def _pool_worker(c: Cluster, name: str, lease_s: float = 60, extra=()):
+def _pool_worker(c: Cluster, name: str, lease_s: float = 60, extra=(), env=None):
     from e2e_helpers import PYTHON, Proc
     args = [PYTHON, "-m", "vtvl.cli", "worker", "--db", c.db, "--workers", "1", "--lease", str(lease_s),
             "--heartbeat", "0.3", "--poll", "0.1", "--name", name, "--max-attempts", "5", *extra]
-    w = Proc(name, args, c.dir)
+    w = Proc(name, args, c.dir, env)
     c.procs.append(w)
     return w
 
@@ -86,10 +92,11 @@ def test_sigterm_stops_a_long_flight_and_gives_the_task_back(tmp_path):
     c = Cluster(tmp_path, lcm_url=None)
     store = Store(c.db)
     sid, _ = create_study(store, long_flight_study("sigterm-flight"))
+    calls = tmp_path / "calls.log"
     try:
-        w = _pool_worker(c, "w")
-        wait_for(lambda: "claimed task" in w.text(), timeout_s=120, what="the claim")
-        time.sleep(1.0)
+        w = _pool_worker(c, "w", env={"VTVL_STUDY_CALL_LOG": str(calls)})
+        wait_for(lambda: flight_under_way(calls), timeout_s=300, what="the flight to start")
+        time.sleep(0.5)
         assert w.term(timeout_s=120) == 0
         log = w.text()
     finally:

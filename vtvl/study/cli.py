@@ -27,8 +27,8 @@ from pathlib import Path
 class ProgressBar:
     """`on_progress` for a terminal: evaluations done / total, iteration, best objective."""
 
-    def __init__(self, stream=sys.stderr, width: int = 28):
-        self.stream, self.width = stream, width
+    def __init__(self, stream=None, width: int = 28):  # None: sys.stderr when called (not at import)
+        self.stream, self.width = stream or sys.stderr, width
         self.last = 0.0
         self.iteration, self.best = 0, None
 
@@ -58,7 +58,8 @@ class ProgressBar:
         self.stream.flush()
 
 
-def _print_pareto(summary: dict, file=sys.stdout) -> None:
+def _print_pareto(summary: dict, file=None) -> None:
+    file = file or sys.stdout  # looked up now: a stream bound at import may since have been replaced
     pts = summary["pareto"]
     print(f"study {summary['study_id']}: {summary['state']}, tasks {summary['tasks']}, "
           f"{summary['evaluations']} evaluations stored", file=file)

@@ -104,8 +104,16 @@ def evaluate_one(job: dict) -> dict:
 
 
 def closed_loop(case: dict, seed: int) -> dict:
-    """Per-seed metrics of one closed-loop flight of the case's vehicle, controller and scenario."""
+    """Per-seed metrics of one closed-loop flight of the case's vehicle, controller and scenario.
+
+    Test hook: ``VTVL_STUDY_CALL_LOG`` names a file that gets one line per flight as it starts (as the
+    analytic evaluators do), so a test knows a flight is under way."""
     import vtvl
+    log = os.environ.get("VTVL_STUDY_CALL_LOG")
+    if log:
+        import json
+        with open(log, "a") as f:
+            f.write(json.dumps({"design": case["design"], "seed": seed, "pid": os.getpid()}, sort_keys=True) + "\n")
     run = vtvl.simulate(case["scenario_label"], seeds=[seed], vehicle=case["vehicle"], controller=case["controller"],
                         scenario_file=case["scenario"], estimator=case.get("estimator", "ekf"),
                         nmpc_method=case.get("nmpc_method", ""), compute_delay_s=case.get("compute_delay_s", 0.01),
