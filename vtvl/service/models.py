@@ -1,4 +1,9 @@
-"""Response schemas of the REST API (one family per resource)."""
+"""Response schemas of the REST API (one family per resource).
+
+One policy for non-finite numbers in every JSON response, event streams
+included: they are sent as ``null`` (:func:`finite`); the store alone keeps
+them tagged, for an exact round trip.
+"""
 from __future__ import annotations
 
 import math
@@ -72,6 +77,8 @@ class Progress(BaseModel):
     fraction: float = Field(description="tasks ended / tasks, plus the running tasks' evaluation fractions")
     evaluations_stored: int
     evaluations_planned: Optional[int]
+    flight_seconds_planned: Optional[float] = Field(None, description="the cost bound's measure: planned "
+                                                                      "flights x simulated seconds a flight")
     last_event_id: int = Field(description="the newest stored event (SSE id)")
     running: list[RunningTask]
 
@@ -106,6 +113,22 @@ class StudyDetail(StudySummary):
     links: dict[str, str]
 
 
+class ParetoPoint(BaseModel):
+    task_id: int
+    design: dict[str, Optional[float]]
+    objectives: dict[str, Optional[float]]
+    constraints: dict[str, Any] = Field(description="label -> {value, lower, upper, g} (g <= 0: feasible)")
+    reported: dict[str, Optional[float]] = Field(description="beside the results: solve times, T/W, ...")
+    feasible: bool
+    dominated: bool
+
+
+class ParetoJson(BaseModel):
+    study_id: int
+    objectives: list[str]
+    points: list[ParetoPoint]
+
+
 class Cancelled(BaseModel):
     id: int
     state: State
@@ -113,12 +136,16 @@ class Cancelled(BaseModel):
 
 
 class Health(BaseModel):
-    status: Literal["ok"]
-    version: str
-    schema_version: int
-    local_mode: bool
-    lcm: Optional[str]
-    lcm_live: bool
-    sse_clients: int = Field(description="open event streams")
-    lcm_messages: int = Field(description="progress messages received on LCM since start")
-    tasks: TaskCounts
+    """Without a token (when tokens are configured) only ``status`` and ``schema_version``; an admin
+    token (or local mode) sees everything; another valid token all but the LCM URL and the queue."""
+    status: Literal["ok", "down"]
+    schema_version: Optional[int] = Field(None, description="the store's schema (PRAGMA user_version)")
+    version: Optional[str] = None
+    local_mode: Optional[bool] = None
+    lcm_live: Optional[bool] = None
+    lcm: Optional[str] = Field(None, description="the LCM URL (admin)")
+    sse_clients: Optional[int] = Field(None, description="open event streams")
+    sse_dropped: Optional[int] = Field(None, description="live copies a full relay queue dropped (the store "
+                                                         "fills them in)")
+    lcm_messages: Optional[int] = Field(None, description="progress messages received on LCM since start")
+    tasks: Optional[TaskCounts] = Field(None, description="tasks of every owner by state (admin)")

@@ -59,14 +59,16 @@ is set, its pending tasks end at once as ``failed`` with the error
 (:meth:`should_stop`), and no task of it is claimed again; the public state
 (:func:`public_state`) is then ``cancelled``. A task whose lease expired
 after ``max_attempts`` claims (its workers died) is marked ``failed`` by the
-next claim instead of staying ``running`` for ever; :meth:`release_task`
+next claim instead of staying ``running`` for ever, and so is a cancelled
+study's task whose lease expired (error ``cancelled``, event
+``task_cancelled``: no claim would ever take it over); :meth:`release_task`
 gives a task back without spending an attempt (a worker shutting down).
 
 *Events.* ``study_events`` holds a study's progress, ids increasing (the
 SSE ids). The store writes the lifecycle events in the transaction that
 makes the change (``task_start`` on a claim, ``task_done``,
-``task_retry`` / ``task_failed``, ``study_done`` when the study's last task
-ends, ``study_cancelled``); workers add their own (``iteration``,
+``task_retry`` / ``task_failed`` / ``task_cancelled``, ``study_done`` when the
+study's last task ends, ``study_cancelled``); workers add their own (``iteration``,
 ``progress``) through :meth:`add_event`.
 
 *Encoding.* JSON columns carry non-finite floats explicitly as
@@ -222,7 +224,7 @@ class Store:
     # -- studies
     def create_study(self, name: str, study_hash: str, spec: dict, code_version: str,
                      tasks: Iterable[tuple[str, dict]], owner: Optional[str] = None,
-                     evaluations_total: Optional[int] = None) -> int:
+                     evaluations_total: Optional[int] = None, flight_seconds_planned: Optional[float] = None) -> int:
         """Insert a study and its tasks, or return the id of the study with this hash."""
         now = time.time()
         with self.transaction() as c:
@@ -230,9 +232,9 @@ class Store:
             if row is not None:
                 return int(row[0])
             sid = c.execute("INSERT INTO studies (name, study_hash, spec_json, code_version, created_at, updated_at, "
-                            "owner, evaluations_total) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
-                            (name, study_hash, encode(spec), code_version, now, now, owner, evaluations_total)
-                            ).lastrowid
+                            "owner, evaluations_total, flight_seconds_planned) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                            (name, study_hash, encode(spec), code_version, now, now, owner, evaluations_total,
+                             flight_seconds_planned)).lastrowid
             c.executemany("INSERT INTO tasks (study_id, task_key, spec_json, created_at) VALUES (?, ?, ?, ?)",
                           [(sid, key, encode(tspec), now) for key, tspec in tasks])
             return int(sid)
@@ -248,6 +250,47 @@ class Store:
         d = dict(row)
         d["spec"] = decode(d.pop("spec_json"))
         return d
+
+    _ROW_COLUMNS = ("study_id, name, study_hash, state, code_version, created_at, updated_at, owner, cancelled_at, "
+                    "evaluations_total, flight_seconds_planned, evaluations_stored")
+
+    def study_row(self, study_id: int) -> dict:
+        """A study's row without its document (cheap: what a status read needs)."""
+        row = self._conn().execute(f"SELECT {self._ROW_COLUMNS} FROM studies WHERE study_id = ?",
+                                   (int(study_id),)).fetchone()
+        if row is None:
+            raise KeyError(f"no study {study_id} in {self.path}")
+        return dict(row)
+
+    def study_spec(self, study_id: int) -> dict:
+        """A study's resolved document, decoded once per Store (it never changes once stored)."""
+        cache = self.__dict__.setdefault("_specs", {})
+        spec = cache.get(int(study_id))
+        if spec is None:
+            row = self._conn().execute("SELECT spec_json FROM studies WHERE study_id = ?", (int(study_id),)).fetchone()
+            if row is None:
+                raise KeyError(f"no study {study_id} in {self.path}")
+            spec = decode(row[0])
+            if len(cache) > 256:
+                cache.clear()
+            cache[int(study_id)] = spec
+        return spec
+
+    def task_states(self, study_id: int) -> list[dict]:
+        """The study's tasks without their documents and results: id, key, state, attempts, lease, error."""
+        rows = self._conn().execute("SELECT task_id, task_key, state, attempts, lease_owner, error FROM tasks "
+                                    "WHERE study_id = ? ORDER BY task_id", (int(study_id),)).fetchall()
+        return [dict(r) for r in rows]
+
+    def newest_task_event(self, task_id: int, kinds: Iterable[str]) -> Optional[dict]:
+        """The newest event of these kinds about one task (an index lookup per kind)."""
+        best = None
+        for kind in kinds:
+            r = self._conn().execute("SELECT event_id, data_json FROM study_events WHERE task_id = ? AND kind = ? "
+                                     "ORDER BY event_id DESC LIMIT 1", (int(task_id), kind)).fetchone()
+            if r is not None and (best is None or r[0] > best[0]):
+                best = (r[0], r[1])
+        return None if best is None else {"event_id": best[0], "data": decode(best[1])}
 
     def list_studies(self) -> list[dict]:
         rows = self._conn().execute(
@@ -347,6 +390,12 @@ class Store:
             "SELECT COUNT(*) FROM studies WHERE owner IS ? AND state IN ('pending', 'running') "
             "AND cancelled_at IS NULL", (owner,)).fetchone()[0]
 
+    def flight_seconds_queued(self, owner: Optional[str]) -> float:
+        """The planned flight seconds of an owner's pending and running studies (the per-token cost bound)."""
+        return float(self._conn().execute(
+            "SELECT COALESCE(SUM(flight_seconds_planned), 0) FROM studies WHERE owner IS ? "
+            "AND state IN ('pending', 'running') AND cancelled_at IS NULL", (owner,)).fetchone()[0])
+
     def queue_counts(self) -> dict:
         """Tasks of the whole store by state."""
         counts = dict(self._conn().execute("SELECT state, COUNT(*) FROM tasks GROUP BY state").fetchall())
@@ -443,15 +492,7 @@ class Store:
                f"WHERE task_id = (SELECT task_id FROM tasks WHERE {' AND '.join(where)} ORDER BY task_id LIMIT 1) "
                f"RETURNING *")
         with self.transaction() as c:
-            # a lease that expired on its last attempt: its workers died; the task ends here, not stranded
-            for tid, sid, n in c.execute(
-                    "UPDATE tasks SET state = 'failed', finished_at = :now, lease_owner = NULL, "
-                    "lease_expires_at = NULL, error = 'lease expired on attempt ' || attempts || ' of ' || "
-                    ":max_attempts || ' (worker lost)' WHERE state = 'running' AND lease_expires_at < :now "
-                    "AND attempts >= :max_attempts RETURNING task_id, study_id, attempts",
-                    {"now": now, "max_attempts": max_attempts}).fetchall():
-                self._event(c, sid, tid, "task_failed", {"error": f"lease expired on attempt {n} (worker lost)"})
-                self._refresh_study_state(c, sid)
+            self._end_expired_leases(c, now, max_attempts)
             row = c.execute(sql, {"owner": owner, "expires": now + lease_s, "now": now, "study_id": study_id,
                                   "task_id": task_id, "max_attempts": max_attempts}).fetchone()
             task = self._task(row)
@@ -460,6 +501,37 @@ class Store:
                             {"task_key": task["task_key"], "attempt": task["attempts"], "owner": owner})
                 self._refresh_study_state(c, task["study_id"])
         return task
+
+    def _end_expired_leases(self, c: sqlite3.Connection, now: float, max_attempts: int) -> int:
+        """End the running tasks no worker holds any more and none will claim: their study was cancelled
+        (the claim skips cancelled studies), or their lease expired on the last attempt. Returns how many."""
+        n_ended = 0
+        # a cancelled study's task whose worker died: it ends as cancelled, like its pending siblings did
+        for tid, sid in c.execute(
+                "UPDATE tasks SET state = 'failed', finished_at = :now, lease_owner = NULL, lease_expires_at = NULL, "
+                "error = 'cancelled' WHERE state = 'running' AND lease_expires_at < :now AND study_id IN "
+                "(SELECT study_id FROM studies WHERE cancelled_at IS NOT NULL) RETURNING task_id, study_id",
+                {"now": now}).fetchall():
+            self._event(c, sid, tid, "task_cancelled", {"error": "cancelled", "reason": "lease expired (worker lost) "
+                                                        "after the study was cancelled"})
+            self._refresh_study_state(c, sid)
+            n_ended += 1
+        # a lease that expired on its last attempt: its workers died; the task ends here, not stranded
+        for tid, sid, n in c.execute(
+                "UPDATE tasks SET state = 'failed', finished_at = :now, lease_owner = NULL, "
+                "lease_expires_at = NULL, error = 'lease expired on attempt ' || attempts || ' of ' || "
+                ":max_attempts || ' (worker lost)' WHERE state = 'running' AND lease_expires_at < :now "
+                "AND attempts >= :max_attempts RETURNING task_id, study_id, attempts",
+                {"now": now, "max_attempts": max_attempts}).fetchall():
+            self._event(c, sid, tid, "task_failed", {"error": f"lease expired on attempt {n} (worker lost)"})
+            self._refresh_study_state(c, sid)
+            n_ended += 1
+        return n_ended
+
+    def end_expired_leases(self, max_attempts: int = 3) -> int:
+        """The sweep every claim runs (:meth:`claim_task`), on its own: for a reader such as the service."""
+        with self.transaction() as c:
+            return self._end_expired_leases(c, time.time(), max_attempts)
 
     def heartbeat(self, task_id: int, owner: str, lease_s: float = 600.0) -> bool:
         """Extend the lease of a task the caller owns; False if it lost the lease."""

@@ -3,34 +3,37 @@ from __future__ import annotations
 
 import asyncio
 import io
+import json
+import logging
 import time
 from typing import Annotated, Any, Optional
 
 from fastapi import APIRouter, Header, HTTPException, Path, Query, Request
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import HTMLResponse, JSONResponse, Response, StreamingResponse
 from starlette.concurrency import run_in_threadpool
 
 from vtvl.service.auth import CurrentPrincipal, CurrentSubmitter, Principal
-from vtvl.service.models import (BestPoint, Cancelled, ParetoSummary, Progress, RunningTask, State, StudyCreated,
-                                 StudyDetail, StudyPage, StudySummary, TaskCounts, TaskError, finite)
-from vtvl.study.store import TERMINAL_EVENTS, Store, encode, public_state
+from vtvl.service.config import ServiceConfig
+from vtvl.service.deps import ConfigDep, RelayDep, ReportsDep, StoreDep
+from vtvl.service.models import (Cancelled, ParetoJson, State, StudyCreated, StudyDetail, StudyPage, StudySummary,
+                                 TaskCounts, finite)
+from vtvl.study.store import TERMINAL_EVENTS, Store, public_state
 
 router = APIRouter(prefix="/v1/studies", tags=["studies"])
+log = logging.getLogger("vtvl.service")
 
 MAX_ID = 2 ** 63 - 1
 StudyId = Annotated[int, Path(ge=1, le=MAX_ID, description="the study's id")]
 NOT_FOUND = {404: {"description": "no such study (or not this token's)"}}
 AUTH = {401: {"description": "missing or unknown token"}}
 TERMINAL = ("complete", "failed", "cancelled")
-
-
-def _store(request: Request) -> Store:
-    return request.app.state.store
+SSE_PAGE = 500  # stored events read per query of an event stream
 
 
 def _study_row(store: Store, study_id: int, who: Principal) -> dict:
     try:
-        row = store.get_study(study_id)
+        row = store.study_row(study_id)
     except KeyError:
         raise HTTPException(status_code=404, detail=f"no study {study_id}") from None
     if not who.owns(row.get("owner")):
@@ -51,26 +54,48 @@ def _links(sid: int) -> dict:
 
 # ---------------------------------------------------------------------------------------------- submit, list
 
+def study_body_schema() -> dict:
+    """The study JSON Schema (schemas/json/study.schema.json) as the OpenAPI request body: its local
+    ``$defs`` inlined (a ``$ref`` in OpenAPI resolves against the OpenAPI document, not the schema)."""
+    from vtvl.study.model import SCHEMA_FILE
+    schema = json.loads(SCHEMA_FILE.read_text())
+    defs = schema.pop("$defs", {})
+    for k in ("$schema", "$id"):
+        schema.pop(k, None)
+
+    def inline(node):
+        if isinstance(node, dict):
+            ref = node.get("$ref")
+            if isinstance(ref, str) and ref.startswith("#/$defs/"):
+                rest = {k: v for k, v in node.items() if k != "$ref"}
+                return {**inline(defs[ref[len("#/$defs/"):]]), **inline(rest)}
+            return {k: inline(v) for k, v in node.items()}
+        if isinstance(node, list):
+            return [inline(v) for v in node]
+        return node
+    return inline(schema)
+
+
 @router.post("", status_code=201, response_model=StudyCreated,
              responses={200: {"model": StudyCreated, "description": "the same study was already submitted"},
                         **AUTH, 403: {"description": "read-only token"},
                         413: {"description": "body over the size limit"},
                         422: {"description": "not a valid study: detail[0].path names the field"},
                         429: {"description": "too many queued studies for this token"}},
-             openapi_extra={"requestBody": {"required": True, "content": {"application/json": {"schema": {
-                 "type": "object", "description": "a study file (schemas/json/study.schema.json, vtvl.study/1)",
-                 "additionalProperties": True}}}}})
-async def submit_study(request: Request, who: CurrentSubmitter) -> Any:
+             openapi_extra={"requestBody": {"required": True, "content": {"application/json": {
+                 "schema": study_body_schema()}}}})
+async def submit_study(request: Request, who: CurrentSubmitter, cfg: ConfigDep, store: StoreDep) -> Any:
     """Submit a study file as JSON. Validated; 422 names the field path; returns the id and a Location."""
     body = await request.body()
-    return await run_in_threadpool(_submit, request, who, body)
+    return await run_in_threadpool(_submit, cfg, store, who, body)
 
 
-def _submit(request: Request, who: Principal, body: bytes) -> JSONResponse:
+def _submit(cfg: ServiceConfig, store: Store, who: Principal, body: bytes) -> JSONResponse:
     from vtvl.schemas import loads_document
-    from vtvl.service.submit import SubmitError, evaluations_planned, owner_hash, prepare
+    from vtvl._core import InputError
+    from vtvl.service.submit import (MAX_DEPTH, SubmitError, check_cost, evaluations_planned, owner_hash, prepare,
+                                     relative_paths)
     from vtvl.study.runner import code_version
-    cfg, store = request.app.state.config, _store(request)
     queued = store.count_queued(who.name)
     if queued >= cfg.max_queued_per_token:
         raise HTTPException(status_code=429, detail=f"{who.name!r} has {queued} studies queued or running (at most "
@@ -79,18 +104,31 @@ def _submit(request: Request, who: Principal, body: bytes) -> JSONResponse:
         doc = loads_document(body.decode("utf-8"))
     except (UnicodeDecodeError, ValueError) as e:
         return _invalid("", f"not valid JSON: {e}", "json_invalid")
+    except RecursionError:
+        return _invalid("", f"not valid JSON here: nested deeper than {MAX_DEPTH} levels", "json_invalid")
     try:
         rs, tasks = prepare(doc, cfg)
     except SubmitError as e:
         return _invalid(e.path, e.message)
     except RecursionError:
-        return _invalid("", "the document is nested too deeply")
+        return _invalid("", f"the document is nested too deeply (at most {MAX_DEPTH} levels)")
+    except (InputError, ValueError, TypeError, KeyError, IndexError, OverflowError) as e:
+        # the last line of defence: a shape no check above foresaw is still the client's 422, not a 500
+        log.warning("submit: %s refused by a loader: %s: %s", who.name, type(e).__name__, e)
+        return _invalid("", relative_paths(f"the study cannot be resolved: {e}", cfg))
     key = owner_hash(rs.hash, who.name)
     existing = store.find_study(key)
     planned = evaluations_planned(rs, len(tasks))
+    if existing is None:
+        try:
+            field = "base.duration_s" if "duration_s" in doc["base"] else "base.scenario.duration_s"
+            cost = check_cost(rs, len(tasks), cfg, store.flight_seconds_queued(who.name), field)
+        except SubmitError as e:
+            return _invalid(e.path, e.message, "cost_limit")
     sid = existing if existing is not None else store.create_study(
-        rs.name, key, rs.resolved_doc, code_version(), tasks, owner=who.name, evaluations_total=planned)
-    row = store.get_study(sid)
+        rs.name, key, rs.resolved_doc, code_version(), tasks, owner=who.name, evaluations_total=planned,
+        flight_seconds_planned=cost)
+    row = store.study_row(sid)
     out = StudyCreated(id=sid, name=row["name"], state=public_state(row), tasks=len(tasks),
                        evaluations_planned=planned, existing=existing is not None, location=f"/v1/studies/{sid}")
     return JSONResponse(out.model_dump(), status_code=200 if existing is not None else 201,
@@ -111,14 +149,13 @@ def _invalid(path: str, msg: str, kind: str = "study_invalid") -> JSONResponse:
 
 
 @router.get("", response_model=StudyPage, responses=AUTH)
-def list_studies(request: Request, who: CurrentPrincipal,
+def list_studies(store: StoreDep, cfg: ConfigDep, who: CurrentPrincipal,
                  state: Annotated[Optional[State], Query(description="only studies in this state")] = None,
                  limit: Annotated[int, Query(ge=1, le=1000)] = 50,
                  offset: Annotated[int, Query(ge=0, le=2 ** 62)] = 0) -> StudyPage:
     """The token's studies, newest first, filtered by state, paginated (limit, offset)."""
-    cfg = request.app.state.config
     limit = min(limit, cfg.page_size_max)
-    rows, total = _store(request).query_studies(None if who.sees_all else who.name, state, limit, offset)
+    rows, total = store.query_studies(None if who.sees_all else who.name, state, limit, offset)
     items = [_summary(r, {k: r[k] for k in ("pending", "running", "complete", "failed")}) for r in rows]
     nxt = None
     if offset + limit < total:
@@ -128,70 +165,28 @@ def list_studies(request: Request, who: CurrentPrincipal,
 
 # ---------------------------------------------------------------------------------------------- one study
 
-def study_detail(store: Store, row: dict) -> StudyDetail:
-    sid = row["study_id"]
-    tasks = store.tasks(sid)
-    counts = {k: sum(1 for t in tasks if t["state"] == k) for k in ("pending", "running", "complete", "failed")}
-    names = [o["metric"] for o in row["spec"]["objectives"]]
-    running = []
-    frac = float(counts["complete"] + counts["failed"])
-    for t in tasks:
-        if t["state"] != "running":
-            continue
-        evs = store.events(sid, 0, limit=1, kinds=("iteration", "progress"), task_id=t["task_id"], newest=True)
-        d = evs[0]["data"] if evs else {}
-        rt = RunningTask(task_id=t["task_id"], task_key=t["task_key"], attempts=t["attempts"],
-                         lease_owner=t["lease_owner"], iteration=d.get("iteration"),
-                         evaluations_done=d.get("evaluations_done"), evaluations_total=d.get("evaluations_total"),
-                         best_objective=finite(d.get("best_objective")))
-        if rt.evaluations_done is not None and rt.evaluations_total:
-            frac += min(1.0, rt.evaluations_done / rt.evaluations_total)
-        running.append(rt)
-    points = store.pareto_points(sid)
-    best = []
-    for m in names:
-        cands = [p for p in points if isinstance(p["objectives"].get(m), float)]
-        if cands:
-            p = min(cands, key=lambda p: (p["objectives"][m], p["task_id"]))
-            best.append(BestPoint(metric=m, value=finite(p["objectives"][m]), task_id=p["task_id"],
-                                  design=finite(p["design"]), objectives=finite(p["objectives"])))
-    try:
-        hv, ref = store.hypervolume(sid)
-    except Exception:  # noqa: BLE001 - no finite reference yet
-        hv, ref = None, []
-    errors = [TaskError(task_id=t["task_id"], task_key=t["task_key"], state=t["state"], error=t["error"])
-              for t in tasks if t.get("error")]
-    progress = Progress(tasks_total=len(tasks), tasks_ended=counts["complete"] + counts["failed"],
-                        fraction=frac / len(tasks) if tasks else 1.0, evaluations_stored=store.count_evaluations(sid),
-                        evaluations_planned=row.get("evaluations_total"), last_event_id=store.last_event_id(sid),
-                        running=running)
-    s = _summary(row, counts)
-    return StudyDetail(**s.model_dump(), objectives=names, progress=progress, best=best,
-                       pareto=ParetoSummary(points=len(points), hypervolume=finite(hv), reference_point=finite(ref)),
-                       errors=errors, links=_links(sid))
-
-
 @router.get("/{study_id}", response_model=StudyDetail, responses={**AUTH, **NOT_FOUND})
-def get_study(request: Request, study_id: StudyId, who: CurrentPrincipal) -> StudyDetail:
+async def get_study(store: StoreDep, study_id: StudyId, who: CurrentPrincipal) -> Response:
     """State, progress (stored: it survives restarts), best point per objective, Pareto summary."""
-    store = _store(request)
-    return study_detail(store, _study_row(store, study_id, who))
+    # On the event loop, no thread hop: the read is a few indexed queries whatever the study's size
+    # (vtvl.study.views), and a WAL reader never waits for a writer.
+    from vtvl.study.views import study_view
+    view = finite(study_view(store, _study_row(store, study_id, who)))
+    return Response(StudyDetail(**view, links=_links(study_id)).model_dump_json(), media_type="application/json")
 
 
 @router.post("/{study_id}/cancel", response_model=Cancelled,
              responses={**AUTH, **NOT_FOUND, 403: {"description": "read-only token"},
                         409: {"description": "the study has already finished"}})
-def cancel_study(request: Request, study_id: StudyId, who: CurrentSubmitter) -> Cancelled:
+def cancel_study(store: StoreDep, relay: RelayDep, study_id: StudyId, who: CurrentSubmitter) -> Cancelled:
     """Cancel a study: its pending tasks end now, running ones at their worker's next check."""
-    store = _store(request)
     _study_row(store, study_id, who)
     final = store.cancel_study(study_id)
     if final is not None:
         raise HTTPException(status_code=409, detail=f"study {study_id} has already finished ({final})")
     evs = store.events(study_id, 0, limit=1, kinds=("study_cancelled",), newest=True)
-    relay = request.app.state.relay
-    if evs and relay.loop is not None:
-        relay.loop.call_soon_threadsafe(relay.notify, evs[0])
+    if evs:
+        relay.notify(evs[0])
     return Cancelled(id=study_id, state="cancelled", tasks=TaskCounts(**store.task_counts(study_id)))
 
 
@@ -201,14 +196,18 @@ def _sse(ev: dict, extra: Optional[dict] = None) -> bytes:
     data = dict(ev["data"])
     if extra:
         data.update(extra)
-    return f"id: {ev['event_id']}\nevent: {ev['kind']}\ndata: {encode(data)}\n\n".encode()
+    text = json.dumps(finite(data), allow_nan=False, sort_keys=True)  # non-finite as null, as every response
+    return f"id: {ev['event_id']}\nevent: {ev['kind']}\ndata: {text}\n\n".encode()
 
 
 @router.get("/{study_id}/events", responses={
     **AUTH, **NOT_FOUND, 200: {"content": {"text/event-stream": {}},
                                "description": "Server-Sent Events: id = stored event id, event = kind, data = JSON"}})
-async def study_events(request: Request, study_id: StudyId, who: CurrentPrincipal,
-                       last_event_id: Annotated[Optional[int], Header(ge=0, le=MAX_ID, alias="Last-Event-ID")] = None,
+async def study_events(store: StoreDep, cfg: ConfigDep, relay: RelayDep, study_id: StudyId, who: CurrentPrincipal,
+                       last_event_id: Annotated[Optional[str], Header(
+                           alias="Last-Event-ID", pattern=r"^(\s*|null|\d{1,19})$",
+                           description="the last event id seen (EventSource sends it on reconnect); empty or "
+                                       "'null': none")] = None,
                        after: Annotated[Optional[int], Query(ge=0, le=MAX_ID,
                                                              description="like Last-Event-ID")] = None,
                        follow: Annotated[bool, Query(description="false: send what is stored and end")] = True
@@ -217,10 +216,24 @@ async def study_events(request: Request, study_id: StudyId, who: CurrentPrincipa
 
     Resumes after ``Last-Event-ID`` (or ``?after=``); ends after the study's terminal event
     (``study_done`` or ``study_cancelled``)."""
-    store = _store(request)
     await run_in_threadpool(_study_row, store, study_id, who)
-    cfg, relay = request.app.state.config, request.app.state.relay
-    start = max(last_event_id or 0, after or 0)
+    seen = int(last_event_id) if last_event_id and last_event_id.strip().isdigit() else 0
+    if seen > MAX_ID:
+        raise RequestValidationError([{"loc": ("header", "Last-Event-ID"), "msg": f"at most {MAX_ID}",
+                                       "type": "less_than_equal", "input": last_event_id}])
+    start = max(seen, after or 0)
+
+    async def stored(after: int, before: Optional[int] = None):
+        """The stored events after `after` (and before `before`), page by page, until none is left."""
+        while True:
+            evs = await run_in_threadpool(store.events, study_id, after, SSE_PAGE)
+            for ev in evs:
+                if before is not None and ev["event_id"] >= before:
+                    return
+                yield ev
+                after = ev["event_id"]
+            if len(evs) < SSE_PAGE:
+                return
 
     async def stream():
         last = start
@@ -230,17 +243,13 @@ async def study_events(request: Request, study_id: StudyId, who: CurrentPrincipa
             keepalive_at = time.monotonic() + cfg.sse_keepalive_s
             end_at = time.monotonic() + cfg.sse_max_stream_s
             while time.monotonic() < end_at:
-                row = await run_in_threadpool(store.get_study, study_id)
+                row = await run_in_threadpool(store.study_row, study_id)
                 finished = public_state(row) in TERMINAL
-                while True:  # catch up from the store
-                    evs = await run_in_threadpool(store.events, study_id, last, 500)
-                    for ev in evs:
-                        yield _sse(ev)
-                        last = ev["event_id"]
-                        if ev["kind"] in TERMINAL_EVENTS:
-                            return
-                    if len(evs) < 500:
-                        break
+                async for ev in stored(last):  # catch up from the store
+                    yield _sse(ev)
+                    last = ev["event_id"]
+                    if ev["kind"] in TERMINAL_EVENTS:
+                        return
                 if finished or not follow:
                     return
                 try:
@@ -252,10 +261,8 @@ async def study_events(request: Request, study_id: StudyId, who: CurrentPrincipa
                     continue
                 if ev["event_id"] <= last:
                     continue
-                gap = await run_in_threadpool(store.events, study_id, last, 500)
-                for g in gap:  # what the multicast lost or what came before, in order
-                    if g["event_id"] >= ev["event_id"]:
-                        break
+                # what the multicast lost, a full relay queue dropped or came before: in order, every page
+                async for g in stored(last, before=ev["event_id"]):
                     yield _sse(g)
                     last = g["event_id"]
                     if g["kind"] in TERMINAL_EVENTS:
@@ -280,10 +287,9 @@ AllPoints = Annotated[bool, Query(description="every task's point, dominated and
 
 @router.get("/{study_id}/pareto.csv", response_class=Response,
             responses={**AUTH, **NOT_FOUND, 200: {"content": {"text/csv": {}}}})
-def pareto_csv(request: Request, study_id: StudyId, who: CurrentPrincipal, all: AllPoints = False) -> Response:
+def pareto_csv(store: StoreDep, study_id: StudyId, who: CurrentPrincipal, all: AllPoints = False) -> Response:
     """The non-dominated points (design, objectives, reported quantities) as CSV, one row a point."""
-    from vtvl.study.runner import pareto_frame
-    store = _store(request)
+    from vtvl.study.tables import pareto_frame
     _study_row(store, study_id, who)
     df = pareto_frame(store, study_id, all_points=all)
     return Response(df.to_csv(index=False), media_type="text/csv",
@@ -292,10 +298,9 @@ def pareto_csv(request: Request, study_id: StudyId, who: CurrentPrincipal, all: 
 
 @router.get("/{study_id}/pareto.parquet", response_class=Response,
             responses={**AUTH, **NOT_FOUND, 200: {"content": {"application/vnd.apache.parquet": {}}}})
-def pareto_parquet(request: Request, study_id: StudyId, who: CurrentPrincipal, all: AllPoints = False) -> Response:
+def pareto_parquet(store: StoreDep, study_id: StudyId, who: CurrentPrincipal, all: AllPoints = False) -> Response:
     """The same table as Parquet."""
-    from vtvl.study.runner import pareto_frame
-    store = _store(request)
+    from vtvl.study.tables import pareto_frame
     _study_row(store, study_id, who)
     buf = io.BytesIO()
     pareto_frame(store, study_id, all_points=all).to_parquet(buf, index=False)
@@ -303,30 +308,28 @@ def pareto_parquet(request: Request, study_id: StudyId, who: CurrentPrincipal, a
                     headers={"Content-Disposition": f'attachment; filename="study-{study_id}-pareto.parquet"'})
 
 
-@router.get("/{study_id}/pareto.json", responses={**AUTH, **NOT_FOUND})
-def pareto_json(request: Request, study_id: StudyId, who: CurrentPrincipal, all: AllPoints = False) -> Response:
-    """The points with everything the store holds (non-finite numbers tagged as the store does)."""
-    store = _store(request)
-    row = _study_row(store, study_id, who)
+@router.get("/{study_id}/pareto.json", response_model=ParetoJson, responses={**AUTH, **NOT_FOUND})
+def pareto_json(store: StoreDep, study_id: StudyId, who: CurrentPrincipal, all: AllPoints = False) -> ParetoJson:
+    """The points with everything the store holds (non-finite numbers as null, like every response)."""
+    _study_row(store, study_id, who)
     pts = store.pareto_points(study_id, non_dominated_only=not all)
-    body = {"study_id": study_id, "objectives": [o["metric"] for o in row["spec"]["objectives"]],
-            "points": [{k: p[k] for k in ("task_id", "design", "objectives", "constraints", "reported", "feasible",
-                                          "dominated")} for p in pts]}
-    return Response(encode(body), media_type="application/json")
+    return ParetoJson.model_validate(finite({
+        "study_id": study_id, "objectives": [o["metric"] for o in store.study_spec(study_id)["objectives"]],
+        "points": [{k: p[k] for k in ("task_id", "design", "objectives", "constraints", "reported", "feasible",
+                                      "dominated")} for p in pts]}))
 
 
 @router.get("/{study_id}/report", response_class=HTMLResponse, responses={**AUTH, **NOT_FOUND})
-def report(request: Request, study_id: StudyId, who: CurrentPrincipal) -> HTMLResponse:
+def report(store: StoreDep, cfg: ConfigDep, cache: ReportsDep, study_id: StudyId,
+           who: CurrentPrincipal) -> HTMLResponse:
     """A self-contained HTML report: Pareto front in pairs of objectives, convergence, chosen designs'
     parameters, trajectory figures of the best point per objective (inline PNGs)."""
     from vtvl.study.report import build_report
-    store = _store(request)
     row = _study_row(store, study_id, who)
-    cache = request.app.state.reports
     key = (study_id, row["updated_at"], store.last_event_id(study_id))
     html = cache.get(key)
     if html is None:
-        html = build_report(store, study_id, trajectories=request.app.state.config.report_trajectories)
+        html = build_report(store, study_id, trajectories=cfg.report_trajectories)
         if public_state(row) in TERMINAL:
             cache.put(key, html)
     return HTMLResponse(html)
