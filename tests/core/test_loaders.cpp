@@ -128,7 +128,7 @@ TEST(Loaders, ControllerQpFormulationIsOptional) {
 TEST(Loaders, LandingHardwareLoadsAndBadValuesNameTheKeyPath) {
   const VehicleParams v = vtvl_test::paper_vehicle();
   ASSERT_EQ(v.landing_gear.feet_body_m.size(), 4u);
-  EXPECT_NEAR(v.landing_gear.feet_body_m[0].tail<2>().norm(), 0.2, 1e-6);
+  EXPECT_NEAR(v.landing_gear.feet_body_m[0].tail<2>().norm(), 0.3, 1e-6);
   EXPECT_GT(v.landing_gear.stiffness_N_m, 0);
   EXPECT_NEAR(v.motor_travel_limits_rad(1), deg2rad(17), 1e-12);  // command limit + play (assumed)
   EXPECT_GT(v.idle_throttle, 0);

@@ -88,6 +88,7 @@ SensorSample gyro(double t, double w) {
 TEST(MissionManager, DetectsLiftOffAndTouchdownFromTheSensorsWithDebounce) {
   const VehicleParams v = vtvl_test::paper_vehicle();
   MissionParams mp;  // defaults: debounce 0.03 s, idle 0.5 s
+  mp.throttle_ramp_s = 0.4;
   MissionManager m(mp, v.sensors);
   FlightPlan plan = paper_plan();
   m.start(0.0);
