@@ -9,7 +9,7 @@ from vtvl.simulate import simulate
 def test_table_rows_are_the_summaries_of_the_same_seeds():
     t = run_table(seeds=3, labels=["pid"])
     row = t["rows"][0]
-    direct = simulate("pid", seeds=range(3), keep_trajectories=False).metrics
+    direct = simulate("pid", seeds=range(3), keep_trajectories=False, landing_mode="paper_compat").metrics
     assert row["stable_runs"] == int(direct["stable"].sum()) == 3
     assert abs(row["fuel_used_kg"]["mean"] - direct["fuel_used_kg"].mean()) < 1e-12
     # three seeds are too few for an interval (at least 5)

@@ -155,8 +155,10 @@ def synth_frame(kind: str, hidden: dict, seed: int = 0, vehicle=None, duration_s
         sc = flight_scenario(profile)
         if duration_s:
             sc["duration_s"] = float(duration_s)
+        # The profile flown as the paper flies it (paper_compat: engines on, no ground after the
+        # start): a flight log's comparison window is lift-off to first contact anyway.
         run = vtvl.simulate(controller, seeds=[seed], vehicle=truth_doc, scenario_file=sc, estimator=estimator,
-                            keep_sensors=True, wind=wind)
+                            keep_sensors=True, wind=wind, landing_mode="paper_compat")
         df = run.sensor_logs[seed]
         extra["initial_state"] = {k: v for k, v in sc["initial_state"].items() if k != "quaternion_note"}
         extra["metrics"] = {k: run.runs[0]["metrics"][k] for k in ("stable", "landing_error_xy_m", "max_tilt_deg")}
