@@ -336,7 +336,10 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
     }
     const bool active = !mission || mission->controller_active();
     const double mass = model.mass_properties(fuel_believed).mass_kg;
-    if (observer && k > 0) {
+    // The observer holds its estimate from the terminal descent on: the feet's
+    // reaction on a pad below the start height is no disturbance to learn.
+    const bool observer_holds = mission && mission->phase() != MissionPhase::takeoff && mission->phase() != MissionPhase::flight;
+    if (observer && k > 0 && !observer_holds) {
       // The observer's model has no backlash: it sees the gimbal-side commands (before the inverse).
       observer->update(t_k - Ts, x_prev_est, u_obs_before_switch, t_last_switch, u_obs_prev, t_k, x_est, mass);
       nmpc->set_disturbance(observer->force_ned_N(), observer->moment_body_Nm());
