@@ -215,11 +215,17 @@ TEST(Plant, SensorsSampleAtTheirRates) {
   const VehicleParams v = paper_vehicle();
   Plant p(v, calm_scenario(), make_plant_config(v, "ideal"), 9);
   const auto out = run(p, 1.0, trim_input(p));
-  int n[5] = {0, 0, 0, 0, 0};
-  for (const auto& s : out) ++n[static_cast<int>(s.kind)];
+  int n[kSensorKinds] = {};
+  for (const auto& s : out) {
+    ASSERT_GE(static_cast<int>(s.kind), 0);
+    ASSERT_LT(static_cast<int>(s.kind), kSensorKinds);
+    ++n[static_cast<int>(s.kind)];
+  }
   EXPECT_EQ(n[static_cast<int>(SensorKind::imu)], 200);
   EXPECT_EQ(n[static_cast<int>(SensorKind::attitude)], 50);
   EXPECT_EQ(n[static_cast<int>(SensorKind::position)], 10);
+  EXPECT_EQ(n[static_cast<int>(SensorKind::altimeter)], 50);
+  EXPECT_EQ(n[static_cast<int>(SensorKind::leg_contact)], 200);
   // Accelerometer in hover reads the specific force: about +g along body x.
   double ax = 0;
   int k = 0;
