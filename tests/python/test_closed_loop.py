@@ -36,9 +36,12 @@ def test_scenario_I_never_violates_hard_input_bounds(scenario_I):
     traj = scenario_I.trajectories[0]
     for axis, lim in zip("xyz", LIMITS_DEG):
         assert np.abs(traj[f"cmd_gimbal_{axis}_rad"]).max() <= np.deg2rad(lim) * (1 + 1e-9)
-    # the throttle stays inside [0.5, 1] after the first controller instant
-    thr = traj.loc[traj.time_s > 0.02, "cmd_throttle"]
+    # the NMPC's throttle stays inside [0.5, 1] after the first controller instant while it
+    # flies (phases take-off to terminal descent: 1-3); from touchdown on the mission idles it
+    flying = (traj.time_s > 0.02) & traj.phase.between(1, 3)
+    thr = traj.loc[flying, "cmd_throttle"]
     assert thr.min() >= 0.5 - 1e-9 and thr.max() <= 1.0 + 1e-9
+    assert (traj.loc[traj.phase >= 4, "cmd_throttle"] == 0.0).all()  # idle command (0: the plant holds idle)
 
 
 def test_pid_baseline_completes_scenario_I():
