@@ -243,3 +243,23 @@ def test_II_naive_verdict_hinges_on_the_smoothing_of_the_play():
         m = r["metrics"]
         assert m["stable"], m["reason"]
         assert m["landing_error_xy_m"] < 1.0
+
+
+def test_scenario_II_gimbal_commands_are_within_what_the_motor_reaches():
+    """Gimbal authority (plant contract): every gimbal-side command the NMPC issues is within
+    the motor's travel less the play, and every motor command (after the backlash inverse)
+    within the travel, so the plant's clamp never cuts a command short."""
+    import vtvl
+    v = vtvl.load_vehicle_dict()
+    travel = np.deg2rad(v["gimbal"]["motor"]["travel_limits_deg"])
+    play = np.deg2rad(v["gimbal"]["backlash_half_width_deg"])
+    run = simulate("II", seeds=[0], keep_trajectories=False, keep_sensors=True)
+    ctrl = run.controller_commands[0]
+    motor = run.sensor_logs[0]
+    assert len(ctrl) >= 500
+    for k, axis in enumerate("xyz"):
+        c = f"cmd_gimbal_{axis}_rad"
+        assert np.abs(ctrl[c]).max() <= travel[k] - play[k] + 1e-12
+        assert np.abs(motor[c]).max() <= travel[k] + 1e-12
+    # the inverse really sends the motor past the gimbal-side command by the play
+    assert np.abs(motor["cmd_gimbal_y_rad"]).max() > np.abs(ctrl["cmd_gimbal_y_rad"]).max()
