@@ -311,22 +311,21 @@ def cmd_paper_table(args) -> int:
 
     labels = args.scenario or None
     written = []
+
+    def publish(name: str, table: dict, md: str, title: str) -> None:
+        (out / f"{name}.json").write_text(json.dumps(table, indent=2) + "\n")
+        (out / f"{name}.md").write_text(md)
+        print(f"{title}\n")
+        print(md)
+        written.extend([out / f"{name}.md", out / f"{name}.json"])
+
     if args.table in ("table4", "both"):
         table = run_table(args.seeds, labels, args.method or "", args.threads, progress)
-        md = markdown(table)
-        (out / "table4.json").write_text(json.dumps(table, indent=2) + "\n")
-        (out / "table4.md").write_text(md)
-        print(f"Table 4 (eqs. 18-20, {TABLE4_LANDING_MODE} mode)\n")
-        print(md)
-        written += [out / "table4.md", out / "table4.json"]
+        publish("table4", table, markdown(table), f"Table 4 (eqs. 18-20, {TABLE4_LANDING_MODE} mode)")
     if args.table in ("flight-test", "both"):
         table = run_flight_test_table(args.seeds, labels, args.method or "", args.threads, progress)
-        md = flight_test_markdown(table)
-        (out / "flight_test.json").write_text(json.dumps(table, indent=2) + "\n")
-        (out / "flight_test.md").write_text(md)
-        print(f"Flight test ({FLIGHT_TEST_LANDING_MODE} mode: touchdown detected, engines cut)\n")
-        print(md)
-        written += [out / "flight_test.md", out / "flight_test.json"]
+        publish("flight_test", table, flight_test_markdown(table),
+                f"Flight test ({FLIGHT_TEST_LANDING_MODE} mode: touchdown detected, engines cut)")
     print(f"  written: {', '.join(map(str, written))}")
     return 0
 

@@ -617,16 +617,13 @@ IntegratorStatus Plant::step(double t_end, const PlantCommand& c, std::vector<Se
         out.push_back(a);
         m.next_alt = static_cast<double>(++m.n_alt + 1) * m.dt_alt;
       }
-      if (leg_due) {
-        VecX dxl(px::n);
-        Forces fr;
-        plant_rhs(m, cfg_, ground_down_m_, t_, x_, dxl, &fr, nullptr);
+      if (leg_due) {  // the feet's loads of this instant's truth (no second right-hand side)
         SensorSample l;
         l.t_s = t_;
         l.kind = SensorKind::leg_contact;
         int mask = 0;
         for (size_t k = 0; k < m.feet_body.size(); ++k) {
-          const bool raw = fr.foot_normal_N[k] > sp.leg_switch_force_threshold_N;
+          const bool raw = tr.foot_normal_N[k] > sp.leg_switch_force_threshold_N;
           if (raw == m.leg_switch[k]) {
             m.leg_pending[k] = -1;
           } else {
