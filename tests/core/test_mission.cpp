@@ -87,7 +87,7 @@ SensorSample gyro(double t, double w) {
 
 TEST(MissionManager, DetectsLiftOffAndTouchdownFromTheSensorsWithDebounce) {
   const VehicleParams v = vtvl_test::paper_vehicle();
-  MissionParams mp;  // defaults: debounce 0.03 s, idle 0.5 s
+  MissionParams mp;  // defaults: debounce 0.03 s, idle 1 s
   mp.throttle_ramp_s = 0.4;
   MissionManager m(mp, v.sensors);
   FlightPlan plan = paper_plan();
@@ -109,6 +109,7 @@ TEST(MissionManager, DetectsLiftOffAndTouchdownFromTheSensorsWithDebounce) {
   EXPECT_NEAR(m.events()[1].first, 1.1 + mp.touchdown_debounce_s, 0.0051);
   // Terminal descent from the plan's time on.
   x.segment<3>(ix::pos) = plan.position(plan.terminal_descent_start_s());
+  x(ix::vel + 2) = 0.3;  // descending: the stall cue stays off
   m.on_control_instant(plan.terminal_descent_start_s(), x, plan);
   EXPECT_EQ(m.phase(), MissionPhase::terminal_descent);
   // A bounce shorter than the debounce is not a touchdown; a held contact is.
@@ -164,4 +165,50 @@ TEST(MissionManager, AbortsOnTheEstimatedTiltAndLandsHere) {
   EXPECT_NE(m.abort_reason().find("tilt"), std::string::npos);
   EXPECT_NEAR(plan.position(10.0)(0), 0.5, 1e-12);  // landing where it is
   EXPECT_GT(plan.position(15.0)(2), -2.0);
+}
+
+// The second cue: the descent stalls on the feet with the thrust near the
+// weight, so no switch closes (each foot under its threshold); the altimeter
+// below its range and the EKF's descent rate below the stall speed for
+// touchdown_stall_s is a touchdown. Still descending at the altimeter's
+// contact reading is not.
+TEST(MissionManager, DetectsAStalledDescentWithEveryLegSwitchOpen) {
+  const VehicleParams v = vtvl_test::paper_vehicle();
+  MissionParams mp;
+  MissionManager m(mp, v.sensors);
+  FlightPlan plan = paper_plan();
+  m.start(0.0);
+  std::vector<SensorSample> s = {legs(0.5, 0), alt(0.5, 0.5), legs(0.6, 0), alt(0.6, 0.5)};
+  m.on_samples(s, 0);
+  ASSERT_EQ(m.phase(), MissionPhase::flight);
+  State x = State::Zero();
+  x(ix::q) = std::sqrt(0.5);
+  x(ix::q + 2) = std::sqrt(0.5);
+  const double t_td = plan.terminal_descent_start_s();
+  x.segment<3>(ix::pos) = plan.position(t_td);
+  x(ix::vel + 2) = 0.3;
+  m.on_control_instant(t_td, x, plan);
+  ASSERT_EQ(m.phase(), MissionPhase::terminal_descent);
+  // The altimeter reads below its range from 50.0 s; the EKF's descent rate
+  // is 0.3 m/s until 50.5 s, then 0.02 m/s; the switches stay open.
+  auto feed = [&](double from, double to) {
+    std::vector<SensorSample> w;
+    for (double t = from; t < to - 1e-9; t += 0.005) {
+      w.push_back(legs(t, 0));
+      w.push_back(alt(t, 0.0, -1));
+    }
+    m.on_samples(w, 0);
+  };
+  for (double t = 50.0; t < 50.45; t += 0.1) {
+    m.on_control_instant(t, x, plan);
+    feed(t, t + 0.1);
+  }
+  EXPECT_EQ(m.phase(), MissionPhase::terminal_descent);  // low but still descending
+  x(ix::vel + 2) = 0.02;
+  for (double t = 50.5; t < 51.0; t += 0.1) {
+    m.on_control_instant(t, x, plan);
+    feed(t, t + 0.1);
+  }
+  EXPECT_EQ(m.phase(), MissionPhase::touchdown);
+  EXPECT_NEAR(m.touchdown_detected_s(), 50.5 + mp.touchdown_stall_s, 0.0051);
 }

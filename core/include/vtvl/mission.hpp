@@ -28,7 +28,10 @@
 //   - terminal descent (or abort) -> touchdown: at least
 //     touchdown_leg_switches_min switches closed and the altimeter below
 //     touchdown_altimeter_max_m (or below its minimum range), held for
-//     touchdown_debounce_s at the IMU rate; from then on the NMPC is not
+//     touchdown_debounce_s at the IMU rate; or, a descent stalled on the
+//     feet (the thrust near the weight, every switch open), the altimeter
+//     at contact and the EKF's descent rate (at the last control instant)
+//     below touchdown_stall_speed_m_s, held touchdown_stall_s; from then on the NMPC is not
 //     stepped, the gimbal holds its command (its moment and the CG offset's
 //     both scale with the thrust, so the balance holds as the thrust falls)
 //     and the throttle ramps from its value at touchdown to idle over
@@ -127,6 +130,8 @@ class MissionManager {
   double altimeter_m_ = 1e9;      // last altimeter reading (valid), or below range
   bool altimeter_valid_ = false;
   double cond_since_ = -1;        // since when the phase's contact condition holds [s]
+  double stall_since_ = -1;       // since when the descent has stalled at altimeter contact [s]
+  double v_down_est_ = 0;         // the EKF's descent rate at the last control instant [m/s]
   double calm_since_ = -1;        // since when the gyro is calm (engines off) [s]
   double t_touchdown_ = -1, t_engines_off_ = -1, t_idle_ = -1;
   bool aborted_ = false;

@@ -139,6 +139,10 @@ ControllerParams parse_controller_json(const std::string& json_text, const std::
     mp.touchdown_leg_switches_min = m.integer("touchdown_leg_switches_min", 1, kMaxFeet);
     mp.touchdown_altimeter_max_m = m.number("touchdown_altimeter_max_m", Range::closed(0, 10));
     mp.touchdown_debounce_s = m.number("touchdown_debounce_s", Range::closed(0, 5));
+    mp.touchdown_stall_speed_m_s = m.number("touchdown_stall_speed_m_s", Range::closed(0, 10));
+    mp.touchdown_stall_s = m.number("touchdown_stall_s", Range::closed(0, 5));
+    mp.takeoff_observer_moment_gain = m.number("takeoff_observer_moment_gain", Range{0, 1, false, true});
+    mp.takeoff_observer_s = m.number("takeoff_observer_s", Range::closed(0, 600));
     mp.idle_time_s = m.number("idle_time_s", Range::closed(0, 60));
     mp.throttle_ramp_s = m.number("throttle_ramp_s", Range::closed(0, 60));
     if (mp.throttle_ramp_s > mp.idle_time_s) m.fail("throttle_ramp_s", "must not exceed idle_time_s (the ramp ends before the cut)");

@@ -342,6 +342,10 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
     // The observer holds its estimate from the terminal descent on: the feet's
     // reaction on a pad below the start height is no disturbance to learn.
     const bool observer_holds = mission && mission->phase() != MissionPhase::takeoff && mission->phase() != MissionPhase::flight;
+    // The take-off learns the CG offset's moment fast (mission block), then the flight gain.
+    if (observer && mission)
+      observer->set_moment_gain(t_k < controller.mission.takeoff_observer_s ? controller.mission.takeoff_observer_moment_gain
+                                                                            : DisturbanceObserverSettings{}.moment_gain);
     if (observer && k > 0 && !observer_holds) {
       // The observer's model has no backlash: it sees the gimbal-side commands (before the inverse).
       observer->update(t_k - Ts, x_prev_est, u_obs_before_switch, t_last_switch, u_obs_prev, t_k, x_est, mass);

@@ -15,7 +15,8 @@ struct DisturbanceObserverSettings {
   double moment_gain = 0.25;         // fraction of the innovation moment taken per step [-]
   double force_max_N = 10.0;         // clamp on |force| [N]
   double moment_max_Nm = 2.0;        // clamp on |moment| [N m]
-  double ground_clearance_m = 0.01;  // frozen while p_down > -this (on or near the ground) [m]
+  double ground_clearance_m = 0.01;  // the force is frozen while p_down > -this (on or near the ground) [m];
+                                     // the moment learns there (the feet unloading about the CG offset)
   int rk4_substeps = 8;              // prediction substeps per interval
 };
 
@@ -25,6 +26,7 @@ class DisturbanceObserver {
   // x_prev: the estimate at t_prev; u_before until t_switch, u_after to t; x_now the new estimate.
   void update(double t_prev, const State& x_prev, const Input& u_before, double t_switch, const Input& u_after,
               double t, const State& x_now, double mass_kg);
+  void set_moment_gain(double g) { s_.moment_gain = g; }  // the take-off's fast gain, then the flight's
   const Vec3& force_ned_N() const { return env_.force_disturbance_ned_N; }
   const Vec3& moment_body_Nm() const { return env_.moment_disturbance_body_Nm; }
 

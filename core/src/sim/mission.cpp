@@ -174,7 +174,8 @@ void MissionManager::reset() {
   legs_closed_ = 0;
   altimeter_m_ = 1e9;
   altimeter_valid_ = false;
-  cond_since_ = calm_since_ = -1;
+  cond_since_ = calm_since_ = stall_since_ = -1;
+  v_down_est_ = 0;
   t_touchdown_ = t_engines_off_ = t_idle_ = -1;
   aborted_ = false;
   abort_reason_.clear();
@@ -183,7 +184,7 @@ void MissionManager::reset() {
 
 void MissionManager::enter(MissionPhase p, double t_s) {
   phase_ = p;
-  cond_since_ = -1;
+  cond_since_ = stall_since_ = -1;
   events_.emplace_back(t_s, p);
 }
 
@@ -255,13 +256,15 @@ void MissionManager::on_samples(const std::vector<SensorSample>& samples, size_t
 }
 
 void MissionManager::detect_touchdown(double t) {
-  const bool contact = legs_closed_ >= p_.touchdown_leg_switches_min && altimeter_m_ <= p_.touchdown_altimeter_max_m;
-  if (!contact) {
-    cond_since_ = -1;
-    return;
-  }
-  if (cond_since_ < 0) cond_since_ = t;
-  if (t - cond_since_ >= p_.touchdown_debounce_s - 1e-9) {
+  const bool low = altimeter_m_ <= p_.touchdown_altimeter_max_m;
+  const bool contact = low && legs_closed_ >= p_.touchdown_leg_switches_min;
+  const bool stalled = low && v_down_est_ < p_.touchdown_stall_speed_m_s;
+  if (!contact) cond_since_ = -1;
+  else if (cond_since_ < 0) cond_since_ = t;
+  if (!stalled) stall_since_ = -1;
+  else if (stall_since_ < 0) stall_since_ = t;
+  if ((contact && t - cond_since_ >= p_.touchdown_debounce_s - 1e-9) ||
+      (stalled && t - stall_since_ >= p_.touchdown_stall_s - 1e-9)) {
     t_touchdown_ = t;
     t_idle_ = t;
     idle_ = true;
@@ -270,6 +273,7 @@ void MissionManager::detect_touchdown(double t) {
 }
 
 void MissionManager::on_control_instant(double t_s, const State& x_est, FlightPlan& plan) {
+  v_down_est_ = x_est(ix::vel + 2);
   if (phase_ == MissionPhase::flight && t_s >= plan.terminal_descent_start_s() - 1e-9)
     enter(MissionPhase::terminal_descent, t_s);
   if (phase_ != MissionPhase::flight && phase_ != MissionPhase::terminal_descent) return;
