@@ -63,7 +63,7 @@ def bench_rest(requests: int, clients: int, stored_evaluations: int = 10000) -> 
     import httpx
     from e2e_helpers import Cluster
     from service_helpers import run_worker_inline, study
-    from vtvl.study.runner import create_study
+    from vtvl.study.plan import create_study
     from vtvl.study.store import Store
     with tempfile.TemporaryDirectory() as d:
         c = Cluster(Path(d), lcm_url=None)
@@ -113,7 +113,7 @@ def bench_stop(repetitions: int = 3) -> dict:
     """Seconds from a cancel / a SIGTERM to the end of a task whose worker is inside a long flight."""
     import signal
     from e2e_helpers import PYTHON, Proc, wait_for
-    from vtvl.study.runner import create_study
+    from vtvl.study.plan import create_study
     from vtvl.study.store import Store
     sys.path.insert(0, str(REPO / "tests" / "e2e"))
     from test_stop import long_flight_study
@@ -186,7 +186,7 @@ def bench_lcm(n: int) -> dict:
     from service_helpers import study
     from vtvl.progress_lcm import Publisher
     from vtvl.study.client import iter_events
-    from vtvl.study.runner import create_study
+    from vtvl.study.plan import create_study
     from vtvl.study.store import Store
     import httpx
     with tempfile.TemporaryDirectory() as d:
@@ -284,7 +284,7 @@ def bench_store(per_worker: int, workers: int = 8) -> None:
 
     from e2e_helpers import Cluster, wait_for
     from service_helpers import study
-    from vtvl.study.runner import create_study
+    from vtvl.study.plan import create_study
     with tempfile.TemporaryDirectory() as d:
         c = Cluster(Path(d), lcm_url=None)
         s = Store(c.db)

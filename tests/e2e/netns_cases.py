@@ -61,7 +61,7 @@ def db_state(db: str, sid: int) -> dict:
 
 def reference(tmp_path: Path, doc: dict) -> dict:
     """The same study, uninterrupted, in a database of its own (in this process)."""
-    from vtvl.study.runner import create_study
+    from vtvl.study.plan import create_study
     db = str(tmp_path / "reference.db")
     sid, _ = create_study(Store(db), doc)
     run_worker_inline(db)

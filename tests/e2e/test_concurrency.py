@@ -11,7 +11,7 @@ sys.path[:0] = [str(HERE), str(HERE.parent / "service")]
 from e2e_helpers import Cluster, wait_for  # noqa: E402
 from service_helpers import run_worker_inline, study  # noqa: E402
 
-from vtvl.study.runner import create_study  # noqa: E402
+from vtvl.study.plan import create_study  # noqa: E402
 from vtvl.study.store import Store  # noqa: E402
 
 

@@ -25,7 +25,7 @@ sys.path[:0] = [str(HERE), str(HERE.parent / "service")]
 
 from e2e_helpers import Cluster, wait_for  # noqa: E402
 
-from vtvl.study.runner import create_study  # noqa: E402
+from vtvl.study.plan import create_study  # noqa: E402
 from vtvl.study.store import Store  # noqa: E402
 
 FLIGHT_S = 600.0

@@ -6,7 +6,7 @@ import pytest
 
 import vtvl
 from vtvl.study.model import StudyFileError, load_study, parse_path
-from vtvl.study.runner import plan_tasks
+from vtvl.study.plan import plan_tasks
 
 from study_helpers import REPO, rosenbrock
 

@@ -100,7 +100,7 @@ def test_design_map_holds_every_evaluated_design_and_its_own_front(tmp_path, loc
     """The map of every design evaluated on all seeds: the task optima are in it, its non-dominated flags are
     right by brute force, and (two quadratics with a known front) its front lies on the analytic one."""
     from vtvl.study.pareto import hypervolume
-    from vtvl.study.runner import design_map
+    from vtvl.study.design_map import design_map
     doc = rosenbrock(evaluator="vtvl.study.analytic:two_quadratics", constraints=[],
                      objectives=[{"metric": "f1"}, {"metric": "f2"}])
     doc["pareto"] = {"weighted_sum": {"divisions": 2}, "reference_point": [1.5, 1.5]}

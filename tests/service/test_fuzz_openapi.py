@@ -26,7 +26,7 @@ from service_helpers import run_worker_inline, study  # noqa: E402
 
 from vtvl.service.config import ServiceConfig  # noqa: E402
 from vtvl.service.main import create_app  # noqa: E402
-from vtvl.study.runner import create_study  # noqa: E402
+from vtvl.study.plan import create_study  # noqa: E402
 from vtvl.study.store import Store  # noqa: E402
 
 FULL = os.environ.get("VTVL_TEST_FULL") == "1"

@@ -6,7 +6,7 @@ from html.parser import HTMLParser
 
 from vtvl.study.model import load_study
 from vtvl.study.report import build_report
-from vtvl.study.runner import create_study
+from vtvl.study.plan import create_study
 from vtvl.study.store import Store
 
 from service_helpers import REPO

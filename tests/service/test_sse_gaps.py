@@ -23,7 +23,7 @@ from e2e_helpers import Cluster, wait_for  # noqa: E402
 from service_helpers import study  # noqa: E402
 
 from vtvl.study.client import iter_events  # noqa: E402
-from vtvl.study.runner import create_study  # noqa: E402
+from vtvl.study.plan import create_study  # noqa: E402
 from vtvl.study.store import Store  # noqa: E402
 
 BURST = 5000

@@ -158,10 +158,9 @@ def owner_hash(study_hash: str, owner: str) -> str:
 
 
 def evaluations_planned(rs, n_tasks: int) -> int:
-    st = rs.study
-    per_request = (1 + (len(st.continuous) if st.optimizer.algorithm.startswith("LD_") else 0)) \
-        * len(st.monte_carlo_seeds)
-    return per_request * st.optimizer.max_evaluations * n_tasks
+    """The most evaluations the study's tasks can ask for (vtvl.study.plan.evaluations_per_task x tasks)."""
+    from vtvl.study.plan import evaluations_per_task
+    return evaluations_per_task(rs.study) * n_tasks
 
 
 def flight_seconds(rs) -> float:
@@ -174,6 +173,7 @@ def check_cost(rs, n_tasks: int, cfg: ServiceConfig, queued_flight_s: float = 0.
     """The study's cost (planned flights x flight seconds), refused above the service's bounds; returns it.
 
     `field` names where the flight's duration came from (base.duration_s or the scenario's)."""
+    from vtvl.study.plan import evaluations_per_request
     dur = flight_seconds(rs)
     if dur > cfg.max_flight_duration_s:
         raise SubmitError(field, f"a flight of {dur:g} s; this service flies at most {cfg.max_flight_duration_s:g} s")
@@ -182,7 +182,7 @@ def check_cost(rs, n_tasks: int, cfg: ServiceConfig, queued_flight_s: float = 0.
     if cost > cfg.max_flight_seconds_per_study:
         raise SubmitError("optimizer.max_evaluations", (
             f"the study plans {flights} flights ({n_tasks} tasks x {rs.study.optimizer.max_evaluations} requests x "
-            f"{flights // max(1, n_tasks * rs.study.optimizer.max_evaluations)} flights a request) of {dur:g} s: "
+            f"{evaluations_per_request(rs.study)} flights a request) of {dur:g} s: "
             f"{cost:.4g} flight seconds; this service takes at most {cfg.max_flight_seconds_per_study:.4g} a study "
             "(fewer variables, seeds, tasks or requests, or shorter flights)"))
     if queued_flight_s + cost > cfg.max_flight_seconds_per_token:
@@ -195,7 +195,7 @@ def check_cost(rs, n_tasks: int, cfg: ServiceConfig, queued_flight_s: float = 0.
 def prepare(doc: Any, cfg: ServiceConfig):
     """(resolved study, planned tasks) of a submitted document, or SubmitError / StudyFileError."""
     from vtvl.study.model import StudyFileError, load_study
-    from vtvl.study.runner import plan_tasks
+    from vtvl.study.plan import plan_tasks
     if not isinstance(doc, dict):
         raise SubmitError("", f"a study is a JSON object, not {type(doc).__name__}")
     # cheap bounds first: a 'divisions' of 10^6 must not be planned at all

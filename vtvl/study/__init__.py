@@ -1,4 +1,5 @@
-"""Design studies: study files, the NLopt runner, executors, the SQLite store, Pareto sets.
+"""Design studies: study files, planning, the NLopt driver, the task lifecycle, executors, the SQLite store,
+Pareto sets.
 
     from vtvl.study import Store, create_study, run_study, LocalExecutor
     store = Store("studies.db")
@@ -9,8 +10,10 @@
 from vtvl.study.executors import DaskExecutor, InlineExecutor, LocalExecutor, make_executor
 from vtvl.study.model import ResolvedStudy, Study, StudyFileError, load_study
 from vtvl.study.pareto import hypervolume, non_dominated
-from vtvl.study.runner import (code_version, create_study, export_design, pareto_frame, plan_tasks, run_study,
-                               run_task, select_point, study_summary)
+from vtvl.study.export import export_design, select_point
+from vtvl.study.plan import code_version, create_study, plan_tasks
+from vtvl.study.runner import run_study, run_task, study_summary
+from vtvl.study.tables import pareto_frame
 from vtvl.study.store import Store
 
 __all__ = ["DaskExecutor", "InlineExecutor", "LocalExecutor", "make_executor", "ResolvedStudy", "Study",

@@ -55,6 +55,8 @@ class ProgressBar:
                               f"feasible {ev['feasible']}, {ev['requests']} optimizer requests\n")
         elif kind == "task_failed":
             self.stream.write(f"\n  task {ev['task_id']} failed: {ev['error']}\n")
+        elif kind == "task_stopped":
+            self.stream.write(f"\n  task {ev['task_id']} {ev['state']} ({ev['reason']})\n")
         self.stream.flush()
 
 
@@ -78,7 +80,9 @@ def _print_pareto(summary: dict, file=None) -> None:
 
 def cmd_run(args) -> int:
     from vtvl.study.executors import make_executor
-    from vtvl.study.runner import create_study, export_design, run_study, run_task, study_summary
+    from vtvl.study.export import export_design
+    from vtvl.study.plan import create_study
+    from vtvl.study.runner import run_study, run_task, study_summary
     from vtvl.study.store import Store
     store = Store(args.db)
     sid, rs = create_study(store, args.study)
@@ -114,7 +118,8 @@ def cmd_run(args) -> int:
 
 
 def cmd_pareto(args) -> int:
-    from vtvl.study.runner import pareto_frame, study_summary
+    from vtvl.study.runner import study_summary
+    from vtvl.study.tables import pareto_frame
     from vtvl.study.store import Store
     store = Store(args.db)
     try:
@@ -123,7 +128,7 @@ def cmd_pareto(args) -> int:
         print(f"vtvl: error: {e.args[0]}", file=sys.stderr)
         return 2
     if args.designs:
-        from vtvl.study.runner import design_map_frame
+        from vtvl.study.tables import design_map_frame
         df = design_map_frame(store, args.study_id)
         nd = int((df["feasible"] & ~df["dominated"]).sum()) if len(df) else 0
         print(f"  design map: {len(df)} designs evaluated on every seed, "
@@ -141,7 +146,7 @@ def cmd_pareto(args) -> int:
 
 
 def cmd_export(args) -> int:
-    from vtvl.study.runner import export_design
+    from vtvl.study.export import export_design
     from vtvl.study.store import Store
     out = export_design(Store(args.db), args.study_id, args.controller, args.vehicle)
     print(json.dumps({"task_id": out["point"]["task_id"], "design": out["point"]["design"],

@@ -171,7 +171,7 @@ th{background:#f2f2f2}td.k{text-align:left}img{max-width:100%}.note{color:#666}f
 
 def build_report(store: Store, study_id: int, trajectories: bool = True) -> str:
     from vtvl.study.model import DEFAULT_EVALUATOR, load_study
-    from vtvl.study.runner import select_point
+    from vtvl.study.export import select_point
     row = store.get_study(study_id)
     spec = row["spec"]
     names = [o["metric"] for o in spec["objectives"]]
@@ -236,7 +236,7 @@ def build_report(store: Store, study_id: int, trajectories: bool = True) -> str:
     # the map of every evaluated design
     parts.append("<h2>Every evaluated design</h2>")
     try:
-        from vtvl.study.runner import design_map
+        from vtvl.study.design_map import design_map
         dmap = design_map(store, study_id)
     except Exception as ex:  # noqa: BLE001 - the report still comes out
         dmap = {"designs": []}

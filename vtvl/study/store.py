@@ -36,7 +36,9 @@ running tasks whose lease expired; it sets ``lease_owner``,
 ``lease_expires_at`` and increments ``attempts``. :meth:`heartbeat` extends
 a lease only for its owner; :meth:`complete_task` and :meth:`fail_task`
 only act on a task its caller still owns, so a worker whose lease was taken
-over cannot overwrite the new owner's result. A task holds no
+over cannot overwrite the new owner's result; :meth:`complete_task` stores
+the task's Pareto point in its own transaction, so an optimizer whose lease
+was lost leaves no point either. A task holds no
 evaluations: those are keyed by content, so a task re-run after a crash
 replays its optimizer from cached evaluations.
 
@@ -62,13 +64,15 @@ after ``max_attempts`` claims (its workers died) is marked ``failed`` by the
 next claim instead of staying ``running`` for ever, and so is a cancelled
 study's task whose lease expired (error ``cancelled``, event
 ``task_cancelled``: no claim would ever take it over); :meth:`release_task`
-gives a task back without spending an attempt (a worker shutting down).
+gives a task back without spending an attempt (a worker shutting down), or
+resets the lease of an owner known to be gone, its attempt spent (a killed
+local run), with the event ``task_released`` either way.
 
 *Events.* ``study_events`` holds a study's progress, ids increasing (the
 SSE ids). The store writes the lifecycle events in the transaction that
 makes the change (``task_start`` on a claim, ``task_done``,
-``task_retry`` / ``task_failed`` / ``task_cancelled``, ``study_done`` when the
-study's last task ends, ``study_cancelled``); workers add their own (``iteration``,
+``task_retry`` / ``task_failed`` / ``task_cancelled``, ``task_released``,
+``study_done`` when the study's last task ends, ``study_cancelled``); workers add their own (``iteration``,
 ``progress``) through :meth:`add_event`.
 
 *Encoding.* JSON columns carry non-finite floats explicitly as
@@ -445,15 +449,19 @@ class Store:
             return "lease lost"
         return None
 
-    def release_task(self, task_id: int, owner: str) -> bool:
-        """Give a task back to the queue without spending an attempt (the worker is shutting down)."""
+    def release_task(self, task_id: int, owner: str, refund_attempt: bool = True,
+                     reason: Optional[str] = None) -> bool:
+        """Give a task `owner` holds back to the queue, with a ``task_released`` event; False if it does not
+        hold it. By default without spending an attempt (a worker shutting down); ``refund_attempt=False``
+        resets the lease of an owner that is gone (its attempt spent), `reason` saying why."""
+        data = {"owner": owner} if reason is None else {"owner": owner, "reason": reason}
         with self.transaction() as c:
             row = c.execute("UPDATE tasks SET state = 'pending', lease_owner = NULL, lease_expires_at = NULL, "
-                            "attempts = MAX(attempts - 1, 0) "
+                            "attempts = CASE WHEN ? THEN MAX(attempts - 1, 0) ELSE attempts END "
                             "WHERE task_id = ? AND lease_owner = ? AND state = 'running' RETURNING study_id",
-                            (int(task_id), owner)).fetchone()
+                            (1 if refund_attempt else 0, int(task_id), owner)).fetchone()
             if row is not None:
-                self._event(c, row[0], int(task_id), "task_released", {"owner": owner})
+                self._event(c, row[0], int(task_id), "task_released", data)
                 self._refresh_study_state(c, row[0])
         return row is not None
 
@@ -542,13 +550,17 @@ class Store:
                           (now + lease_s, now, int(task_id), owner)).rowcount
         return n == 1
 
-    def complete_task(self, task_id: int, owner: str, result: dict) -> bool:
+    def complete_task(self, task_id: int, owner: str, result: dict, point: Optional[dict] = None) -> bool:
+        """Store a task's result - and its Pareto point (:meth:`add_pareto_point`'s arguments but the ids),
+        in the same transaction - if `owner` still holds the task; False (nothing stored) if it does not."""
         with self.transaction() as c:
             row = c.execute("UPDATE tasks SET state = 'complete', result_json = ?, finished_at = ?, "
                             "lease_owner = NULL, lease_expires_at = NULL, error = NULL "
                             "WHERE task_id = ? AND lease_owner = ? AND state = 'running' RETURNING study_id, task_key",
                             (encode(result), time.time(), int(task_id), owner)).fetchone()
             if row is not None:
+                if point is not None:
+                    self.add_pareto_point(row[0], int(task_id), **point)  # joins this transaction
                 self._event(c, row[0], int(task_id), "task_done", {
                     "task_key": row[1], "objective": result.get("objective"), "feasible": result.get("feasible"),
                     "objectives": result.get("objectives"), "evaluations": result.get("evaluations"),

@@ -1,7 +1,9 @@
-"""The study's tables: its Pareto points flattened into rows (design.*, objective.*, reported.*).
+"""The study's tables: its Pareto points and its design map flattened into rows (design.*, objective.*,
+reported.*).
 
-Only the store and pandas: the service's downloads (CSV, Parquet) use this
-without importing the optimizer.
+Only the store and pandas at import: the service's downloads (CSV, Parquet)
+use this without importing the optimizer (the design map's aggregation is
+imported when its table is asked for).
 """
 from __future__ import annotations
 
@@ -27,3 +29,13 @@ def pareto_frame(store: Store, study_id: int, all_points: bool = False):
         rows.append(_flat_row({"task_id": p["task_id"], "feasible": p["feasible"], "dominated": p["dominated"]},
                               p["design"], p["objectives"], p["reported"]))
     return pd.DataFrame(rows)
+
+
+def design_map_frame(store: Store, study_id: int):
+    """design_map as a DataFrame: task_id, code_version, feasible, dominated, failed_seeds, design.*, objective.*."""
+    import pandas as pd
+    from vtvl.study.design_map import design_map
+    head = ("task_id", "code_version", "feasible", "dominated", "failed_seeds")
+    rows = [_flat_row({k: d[k] for k in head}, d["design"], d["objectives"])
+            for d in design_map(store, study_id)["designs"]]
+    return pd.DataFrame(rows, columns=None if rows else list(head))

@@ -95,7 +95,7 @@ def _submit(cfg: ServiceConfig, store: Store, who: Principal, body: bytes) -> JS
     from vtvl._core import InputError
     from vtvl.service.submit import (MAX_DEPTH, SubmitError, check_cost, evaluations_planned, owner_hash, prepare,
                                      relative_paths)
-    from vtvl.study.runner import code_version
+    from vtvl.study.plan import code_version
     queued = store.count_queued(who.name)
     if queued >= cfg.max_queued_per_token:
         raise HTTPException(status_code=429, detail=f"{who.name!r} has {queued} studies queued or running (at most "

@@ -1,0 +1,141 @@
+"""The one task lifecycle on the in-process path (`vtvl study run`, `vtvl regress`), on a real SQLite store:
+a cancel stops the running task, a refused result is not done, a dead local lease is reset with its event.
+
+The store is changed from inside the run at known points (the optimizer's progress events), so each case
+happens at the same place of the run every time; what the tests check is what the store holds afterwards.
+"""
+import os
+import socket
+import subprocess
+
+from vtvl.study import InlineExecutor, Store, create_study, run_study, run_task
+from vtvl.study.lifecycle import TaskRunner
+from vtvl.study.runner import release_dead_local_leases
+from vtvl.study.store import public_state
+
+from study_helpers import rosenbrock
+
+
+def two_task_doc() -> dict:
+    doc = rosenbrock()
+    doc["variables"].append({"name": "horizon", "path": "controller.nmpc.prediction_horizon", "type": "integer",
+                             "values": [8, 9]})
+    return doc
+
+
+def test_a_study_cancelled_while_it_runs_in_process_stops_its_tasks_and_records_the_cancel(tmp_path):
+    db = tmp_path / "c.db"
+    store = Store(db)
+    sid, _ = create_study(store, two_task_doc())
+    first, second = store.tasks(sid)
+    canceller = Store(db)  # another client (the service's DELETE) on the same file
+    events = []
+
+    def on_progress(ev):
+        events.append(ev)
+        if ev["event"] == "iteration" and ev["iteration"] == 2 and not canceller.is_cancelled(sid):
+            assert canceller.cancel_study(sid) is None
+
+    with InlineExecutor() as ex:
+        summary = run_study(store, sid, ex, on_progress=on_progress, owner="local")
+    # the running task stopped at its next check and ended as cancelled; the pending one never started
+    t1, t2 = store.get_task(first["task_id"]), store.get_task(second["task_id"])
+    assert (t1["state"], t1["error"], t1["lease_owner"], t1["result"]) == ("failed", "cancelled", None, None)
+    assert (t2["state"], t2["error"], t2["attempts"]) == ("failed", "cancelled", 0)
+    assert public_state(store.get_study(sid)) == "cancelled"
+    kinds = [(e["kind"], e["task_id"], e["data"].get("error")) for e in store.events(sid)]
+    assert ("study_cancelled", None, None) in kinds
+    assert kinds[-1] == ("task_failed", first["task_id"], "cancelled")
+    assert [k for k in kinds if k[0] == "task_start"] == [("task_start", first["task_id"], None)]
+    # nothing of the abandoned optimizer but the evaluations of the two requests it made before the cancel
+    assert store.pareto_points(sid, non_dominated_only=False) == []
+    assert summary["run"]["computed"] == 0 and summary["tasks"]["failed"] == 2
+    iterations = [e["iteration"] for e in events if e["event"] == "iteration"]
+    assert max(iterations) == 2, "the task went on after the cancel"
+    assert store.count_evaluations(sid) == 2 * 3 * 2  # 2 SLSQP requests: a point, its 2 FD neighbours, x 2 seeds
+    stopped = [e for e in events if e["event"] == "task_stopped"]
+    assert [(e["task_id"], e["state"], e["reason"]) for e in stopped] == [(first["task_id"], "cancelled",
+                                                                            "cancelled")]
+    assert not [e for e in events if e["event"] == "task_done"]
+
+
+def _cobyla_doc(max_evaluations: int) -> dict:
+    doc = rosenbrock(optimizer={"algorithm": "LN_COBYLA", "max_evaluations": max_evaluations,
+                                "ftol_rel": 1e-14, "xtol_rel": 1e-14})
+    doc["variables"][0]["initial"] = doc["variables"][1]["initial"] = 0.0  # feasible from the start
+    return doc
+
+
+def test_a_result_the_store_refuses_after_the_lease_was_lost_is_not_done(tmp_path):
+    """The lease goes to another owner after the optimizer's last request: no check comes after it, so the
+    store's complete_task is what refuses the result, and the runner must not count it."""
+    n = 4
+    db = tmp_path / "l.db"
+    store = Store(db)
+    sid, _ = create_study(store, _cobyla_doc(n))
+    (t,) = store.tasks(sid)
+    thief = Store(db)
+    stolen = []
+
+    def on_progress(ev):  # the last request: the lease (expired, never renewed) goes to another worker
+        if ev["event"] == "iteration" and ev["iteration"] == n:
+            stolen.append(thief.claim_task("thief", 600, task_id=t["task_id"]))
+
+    with InlineExecutor() as ex:
+        runner = TaskRunner(store, ex, "victim", lease_s=-1.0, heartbeat_s=3600, watch_s=3600)
+        task = runner.claim(study_id=sid)
+        out = runner.run(task, on_progress)
+    assert stolen and stolen[0] is not None and stolen[0]["lease_owner"] == "thief"
+    assert out.state == "lost" and not out.done and out.reason == "lease lost before the result was stored"
+    assert out.result is not None and out.result["optimizer"]["requests"] == n  # the optimizer did finish
+    after = store.get_task(t["task_id"])
+    assert (after["state"], after["lease_owner"], after["result"]) == ("running", "thief", None)
+    assert store.pareto_points(sid, non_dominated_only=False) == []  # stored with the result, or not at all
+    assert [e["kind"] for e in store.events(sid)] == ["task_start", "task_start"]
+
+    # run_task / run_study: a refused result is None, and a study's run does not count its evaluations
+    sid2, _ = create_study(store, {**_cobyla_doc(n), "name": "refused-2"})
+    (t2,) = store.tasks(sid2)
+
+    def steal(ev):
+        if ev["event"] == "iteration" and ev["iteration"] == n:
+            assert thief.release_task(t2["task_id"], "victim") and thief.claim_task("thief", 600,
+                                                                                    task_id=t2["task_id"])
+
+    with InlineExecutor() as ex:
+        summary = run_study(store, sid2, ex, on_progress=steal, owner="victim")
+    assert summary["run"]["computed"] == 0 and summary["tasks"]["running"] == 1 and summary["pareto"] == []
+    assert store.get_task(t2["task_id"])["lease_owner"] == "thief"
+    with InlineExecutor() as ex:
+        assert run_task(store, t2["task_id"], ex, owner="victim") is None  # not claimable: the thief holds it
+
+
+def _dead_pid() -> int:
+    p = subprocess.Popen(["true"])
+    p.wait()
+    return p.pid
+
+
+def test_the_lease_of_a_dead_local_process_is_reset_by_the_store_with_its_event(tmp_path):
+    store = Store(tmp_path / "d.db")
+    sid, _ = create_study(store, two_task_doc())
+    host = socket.gethostname()
+    dead, alive = f"{host}:{_dead_pid()}", f"{host}:{os.getpid()}"
+    t_dead = store.claim_task(dead, 600, study_id=sid)
+    t_alive = store.claim_task(alive, 600, study_id=sid)
+    mark = store.last_event_id(sid)
+    assert release_dead_local_leases(store, sid) == 1
+    reset = store.get_task(t_dead["task_id"])
+    assert (reset["state"], reset["lease_owner"], reset["lease_expires_at"]) == ("pending", None, None)
+    assert reset["attempts"] == 1, "the killed run spent its attempt"
+    assert store.get_task(t_alive["task_id"])["lease_owner"] == alive  # a live process keeps its lease
+    (ev,) = store.events(sid, mark)
+    assert (ev["kind"], ev["task_id"], ev["data"]["owner"]) == ("task_released", t_dead["task_id"], dead)
+    assert "is gone" in ev["data"]["reason"]
+    assert release_dead_local_leases(store, sid) == 0  # once
+    # the reset task runs again in this process and completes
+    store.release_task(t_alive["task_id"], alive)
+    with InlineExecutor() as ex:
+        summary = run_study(store, sid, ex)
+    assert summary["tasks"]["complete"] == 2 and summary["run"]["computed"] > 0
+    assert store.get_task(t_dead["task_id"])["attempts"] == 2
