@@ -14,6 +14,7 @@ from typing import Optional
 import numpy as np
 
 from vtvl.study.model import ResolvedStudy
+from vtvl.study.plan import gradient_based
 from vtvl.study.problem import DesignResult, ProgressCallback, TaskProblem
 from vtvl.study.store import Store
 
@@ -40,9 +41,9 @@ def optimize(problem: TaskProblem, z0: np.ndarray) -> dict:
     if st.ftol_abs:
         opt.set_ftol_abs(st.ftol_abs)
     opt.set_xtol_rel(st.xtol_rel)
-    gradient_based = st.algorithm.startswith("LD_")
+    with_gradient = gradient_based(problem.study)
     penalised = st.algorithm == "LN_BOBYQA"
-    m = len(problem.request_at(z0, gradient_based)[0].g)
+    m = len(problem.request_at(z0, with_gradient)[0].g)
 
     def objective(z, grad):
         base, gf, gg = problem.request_at(z, grad.size > 0)

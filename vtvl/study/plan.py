@@ -65,10 +65,16 @@ def plan_tasks(rs: ResolvedStudy) -> list[tuple[str, dict]]:
     return tasks
 
 
+def gradient_based(study: Study) -> bool:
+    """Whether the study's algorithm asks for gradients (NLopt's LD_*): then a request is a point and its
+    forward-difference neighbours."""
+    return study.optimizer.algorithm.startswith("LD_")
+
+
 def evaluations_per_request(study: Study) -> int:
     """Flights of one optimizer request: the point (and its forward-difference neighbours, for a
     gradient-based algorithm) times the Monte Carlo seeds."""
-    points = 1 + (len(study.continuous) if study.optimizer.algorithm.startswith("LD_") else 0)
+    points = 1 + (len(study.continuous) if gradient_based(study) else 0)
     return points * len(study.monte_carlo_seeds)
 
 
