@@ -59,4 +59,3 @@ def design_map(store: Store, study_id: int) -> dict:
     out.update(designs=rows, reference_point=list(ref) if ref else None,
                hypervolume=pareto_math.hypervolume(nd, ref) if ref and nd else 0.0)
     return out
-

@@ -280,4 +280,3 @@ class TaskProblem:
             self.on_progress(event)
         except Exception:  # noqa: BLE001 - a progress display never stops a study
             pass
-
