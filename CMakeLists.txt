@@ -102,4 +102,18 @@ if(VTVL_BUILD_PYTHON)
     COMMENT "lcm-gen: Python bindings of schemas/lcm/*.lcm")
   add_custom_target(vtvl_lcmtypes ALL DEPENDS ${VTVL_LCM_OUT}/vtvl_lcm/__init__.py)
   install(DIRECTORY ${VTVL_LCM_OUT}/vtvl_lcm/ DESTINATION vtvl/lcmtypes FILES_MATCHING PATTERN "*.py")
+
+  # The package data (vtvl/resources.py: its LAYOUT names the folders): the checkout's schemas and
+  # shipped jobs, installed under vtvl/_data/ with the same relative paths. A wheel only: an editable
+  # install reads the checkout itself, so edits there take effect without a reinstall.
+  if(NOT SKBUILD_STATE STREQUAL "editable")
+    execute_process(COMMAND "${Python_EXECUTABLE}" -c
+        "import runpy, sys; print(';'.join(runpy.run_path(sys.argv[1])['LAYOUT'].values()))"
+        ${CMAKE_CURRENT_SOURCE_DIR}/vtvl/resources.py
+      OUTPUT_VARIABLE VTVL_DATA_DIRS OUTPUT_STRIP_TRAILING_WHITESPACE COMMAND_ERROR_IS_FATAL ANY)
+    set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/vtvl/resources.py)
+    foreach(_dir IN LISTS VTVL_DATA_DIRS)
+      install(DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/${_dir}/ DESTINATION vtvl/_data/${_dir})
+    endforeach()
+  endif()
 endif()

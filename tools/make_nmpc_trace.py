@@ -18,17 +18,19 @@ import argparse
 import sys
 from pathlib import Path
 
-from vtvl.files import REPO_ROOT
-from vtvl.regress import make_nmpc_trace
+from vtvl.regress import JOBS_SUBDIR, make_nmpc_trace, repo_root
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="I")
     ap.add_argument("--duration", type=float, default=30.0)
-    ap.add_argument("--out", default=str(REPO_ROOT / "jobs" / "regression" / "traces" / "scenario-I-30s.json"))
+    ap.add_argument("--repo", default=None, help="the checkout (default: the one vtvl runs from)")
+    ap.add_argument("--out", default=None, help="default: REPO/jobs/regression/traces/scenario-I-30s.json")
     args = ap.parse_args()
-    doc = make_nmpc_trace(Path(args.out), args.scenario, args.duration)
+    repo = repo_root(args.repo)
+    args.out = args.out or str(repo / JOBS_SUBDIR / "traces" / "scenario-I-30s.json")
+    doc = make_nmpc_trace(Path(args.out), args.scenario, args.duration, repo=repo)
     print(f"{args.out}: {len(doc['steps']['t_s'])} controller steps")
     return 0
 

@@ -13,13 +13,13 @@ from pathlib import Path
 
 
 def run_demo(out: Path, seeds=(0, 1)) -> int:
-    from vtvl.cli import _print_vehicle_table, _vehicle_summary
     from vtvl.files import PAPER_DIR
     from vtvl.simulate import print_table, progress_bar, simulate, write_outputs
+    from vtvl.vehicle_summary import print_vehicle_table, vehicle_summary
 
     out.mkdir(parents=True, exist_ok=True)
     print("vtvl demo: the paper's vehicle (jobs/paper/vehicle.json)")
-    _print_vehicle_table(_vehicle_summary(None, None))
+    print_vehicle_table(vehicle_summary(None, None))
     paper = json.loads((PAPER_DIR / "results.json").read_text())["scenarios"]
     written = {}
     for label in ("I", "II"):

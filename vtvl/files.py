@@ -13,18 +13,17 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Union
 
-from vtvl import _core
+from vtvl import _core, resources
 from vtvl._core import InputError
 
 PathOrDict = Union[str, Path, dict]
 
-PACKAGE_ROOT = Path(__file__).resolve().parent
-REPO_ROOT = PACKAGE_ROOT.parent
-PAPER_DIR = REPO_ROOT / "jobs" / "paper"
+PAPER_DIR = resources.paper_dir()
 
 
 def default_path(kind: str) -> Path:
-    """The shipped default file of a kind: jobs/paper/{vehicle,controller,scenario}.json."""
+    """The shipped default file of a kind: jobs/paper/{vehicle,controller,scenario,results}.json
+    (in the package data, see vtvl.resources)."""
     return PAPER_DIR / f"{kind}.json"
 
 

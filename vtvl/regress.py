@@ -21,6 +21,12 @@ A numeric metric regresses when |now - baseline| > abs_tol + rel_tol *
 |baseline|; booleans, strings and lists must be equal. Updating baselines
 rewrites the job file and records the reason and the code version; it is
 always an explicit act.
+
+A development tool: the jobs, their baselines and traces live in a
+repository checkout (``jobs/regression``), and a trace names the files it was
+made with relative to the repository. ``--repo DIR`` names that checkout;
+without it, the checkout this vtvl runs from (an editable install). An
+installed wheel has none, and says so.
 """
 from __future__ import annotations
 
@@ -36,10 +42,9 @@ from pathlib import Path
 
 import numpy as np
 
-from vtvl import _core
-from vtvl.files import REPO_ROOT
+from vtvl import _core, resources
 
-DEFAULT_JOBS_DIR = REPO_ROOT / "jobs" / "regression"
+JOBS_SUBDIR = Path("jobs") / "regression"  # the jobs folder, relative to the repository
 SCHEMA = "vtvl.regression-job/1"
 COMMON_KEYS = {"schema", "name", "description", "kind", "metrics", "baseline_history", "fast"}
 KIND_KEYS = {
@@ -63,6 +68,20 @@ STUDY_METRICS = {"pareto_points", "hypervolume", "evaluations", "tasks_complete"
 
 class JobError(ValueError):
     """A malformed regression job (names the file and key)."""
+
+
+def repo_root(repo: str | Path | None = None) -> Path:
+    """The repository checkout regression jobs read: ``repo`` if given, else the one vtvl runs from."""
+    if repo is not None:
+        root = Path(repo).resolve()
+        if not (root / JOBS_SUBDIR).is_dir():
+            raise JobError(f"--repo {repo}: not a vtvl checkout (no {JOBS_SUBDIR}/ in it)")
+        return root
+    root = resources.checkout()
+    if root is None:
+        raise JobError("vtvl regress is a development tool: it reads a repository checkout's jobs/regression, "
+                       "and this vtvl is an installed package, not a checkout; give --repo DIR (or --jobs-dir)")
+    return root
 
 
 @dataclass
@@ -180,8 +199,10 @@ def _resolve(job_path: Path, value):
     return None if value is None else (job_path.parent / value).resolve()
 
 
-def run_job(job_path: Path, job: dict) -> dict:
-    """Runs a job and returns the watched statistics of its metrics."""
+def run_job(job_path: Path, job: dict, repo: str | Path | None = None) -> dict:
+    """Runs a job and returns the watched statistics of its metrics (``repo``: see :func:`repo_root`)."""
+    if job["kind"] == "nmpc_trace":
+        return run_nmpc_trace(job_path, job, repo)
     return RUNNERS[job["kind"]](job_path, job)
 
 
@@ -252,37 +273,38 @@ def replay_trace(trace: dict, vehicle, controller, scenario, method: str = "") -
     return out
 
 
-def _trace_sources(job_path: Path, job: dict, trace: dict):
-    """Vehicle, controller and scenario of a trace job: the job's own, else what the trace was made with."""
+def _trace_sources(job_path: Path, job: dict, trace: dict, repo: str | Path | None = None):
+    """Vehicle, controller and scenario of a trace job: the job's own, else what the trace was made with
+    (paths relative to the repository, see :func:`repo_root`)."""
     made = trace.get("made_with", {})
     out = []
     for key in ("vehicle", "controller", "scenario_file"):
         if job.get(key) is not None:
             out.append(_resolve(job_path, job[key]))
         elif made.get(key) is not None:
-            out.append((REPO_ROOT / made[key]).resolve())
+            out.append((repo_root(repo) / made[key]).resolve())
         else:
             from vtvl.files import default_path
             out.append(default_path("scenario" if key == "scenario_file" else key))
     return out
 
 
-def run_nmpc_trace(job_path: Path, job: dict) -> dict:
+def run_nmpc_trace(job_path: Path, job: dict, repo: str | Path | None = None) -> dict:
     trace = read_trace(job_path.parent / job["trace"])
-    vehicle, controller, scenario = _trace_sources(job_path, job, trace)
+    vehicle, controller, scenario = _trace_sources(job_path, job, trace, repo)
     method = job.get("nmpc_method", trace.get("made_with", {}).get("nmpc_method", ""))
     res = replay_trace(trace, vehicle, controller, scenario, method)
     return {k: res[k] for k in job["metrics"]}
 
 
 def make_nmpc_trace(out: Path, scenario_label: str = "I", duration_s: float = 30.0,
-                    wind_ned_m_s=(0.0, 1.0, 0.0), digits: int = 10) -> dict:
+                    wind_ned_m_s=(0.0, 1.0, 0.0), digits: int = 10, repo: str | Path | None = None) -> dict:
     """A closed-loop trace for `nmpc_trace` jobs: the NMPC (SQP, no wall-time cap) flies the vehicle model
     (flat Earth, Dormand-Prince, a steady wind the controller does not know) along the scenario's
     reference; at each controller step the state it was given (the model's state rounded to `digits`
     significant digits: the "estimate"), its previous command, the time, the mass it believed in, the
     command it returned and its iteration counts (for reference: the job replays, it never reads them)
-    are stored. Paths are stored relative to the repository."""
+    are stored. Paths are stored relative to the repository (``repo``, see :func:`repo_root`)."""
     import vtvl
     from vtvl.files import default_path
     from vtvl.model import COMMAND_COLUMNS, hover_initial_state, simulate_open_loop
@@ -318,7 +340,8 @@ def make_nmpc_trace(out: Path, scenario_label: str = "I", duration_s: float = 30
         traj = simulate_open_loop(v, cmds, t_end=Ts, x0=x, output_dt_s=Ts, wind_ned_m_s=wind_ned_m_s)
         x = traj.iloc[-1][1:].to_numpy(float)
         u_prev = np.asarray(u, float)
-    rel = lambda p: str(Path(p).resolve().relative_to(REPO_ROOT))  # noqa: E731
+    root = repo_root(repo)
+    rel = lambda p: str(Path(p).resolve().relative_to(root))  # noqa: E731
     doc = {"schema": TRACE_SCHEMA,
            "description": (f"closed-loop trace: NMPC SQP on the vehicle model, scenario {scenario_label}'s reference, "
                            f"first {duration_s:g} s at {1 / Ts:g} Hz, steady wind {list(wind_ned_m_s)} m/s NED"),
@@ -448,7 +471,14 @@ def write_junit(path: Path, per_job: list[tuple[str, list[MetricResult], float, 
 
 
 def main(args) -> int:
-    jobs_dir = Path(args.jobs_dir) if args.jobs_dir else DEFAULT_JOBS_DIR
+    repo = None  # named jobs or a jobs folder need a checkout only for a trace's files (asked then)
+    if args.repo or not (args.jobs or args.jobs_dir):
+        try:
+            repo = repo_root(args.repo)
+        except JobError as e:
+            print(f"vtvl regress: {e}", file=sys.stderr)
+            return 2
+    jobs_dir = Path(args.jobs_dir) if args.jobs_dir else (repo / JOBS_SUBDIR if repo else None)
     paths = [Path(p) for p in args.jobs] if args.jobs else sorted(jobs_dir.glob("*.json"))
     if not paths:
         print(f"vtvl regress: no jobs in {jobs_dir}", file=sys.stderr)
@@ -465,7 +495,7 @@ def main(args) -> int:
             job = load_job(p)
             if args.fast_only and not job.get("fast", False):
                 continue
-            now = run_job(p, job)
+            now = run_job(p, job, repo)
         except Exception as e:  # a job that cannot run is an error in the table and the JUnit file, not a crash
             if not isinstance(e, (JobError, _core.InputError)):
                 e = f"{p}: {type(e).__name__}: {e}"
@@ -493,8 +523,10 @@ def main(args) -> int:
 def register(sub) -> None:
     p = sub.add_parser("regress", help="run CI regression jobs and compare with their baselines")
     p.add_argument("jobs", nargs="*", help="job files (default: every job in the jobs folder)")
-    p.add_argument("--jobs-dir", default=None, help="folder of jobs (default: jobs/regression); every *.json directly in "
-                   "it is a job: keep traces, studies and controller files in subfolders")
+    p.add_argument("--repo", default=None, help="the repository checkout the jobs belong to (default: the checkout "
+                   "this vtvl runs from); a trace's files are relative to it")
+    p.add_argument("--jobs-dir", default=None, help="folder of jobs (default: REPO/jobs/regression); every *.json directly "
+                   "in it is a job: keep traces, studies and controller files in subfolders")
     p.add_argument("--update-baseline", action="store_true", help="rewrite the baselines with what runs now")
     p.add_argument("--reason", default=None, help="why the baseline changes (required with --update-baseline)")
     p.add_argument("--junit", default=None, help="write JUnit XML here")

@@ -1,7 +1,8 @@
 """The file contracts as JSON Schemas (draft 2020-12): locate, load, validate.
 
-The schemas live in the repository's ``schemas/json/`` (one per input kind);
-they describe exactly the files of ``jobs/paper/``. ``validate`` refuses a
+The schemas live in the repository's ``schemas/json/`` (one per input kind;
+a wheel ships them as package data, see :mod:`vtvl.resources`); they describe
+exactly the files of ``jobs/paper/``. ``validate`` refuses a
 document with a :class:`SchemaValidationError` (a ``ValueError``) naming the
 offending key path, in the same dotted form the core loaders use
 (``engines.mounts[1].position_body_m``).
@@ -11,7 +12,8 @@ false for NaN, so NaN passes them), and Python's ``json`` module reads
 ``NaN``/``Infinity`` tokens. Here numbers must be finite, and
 :func:`load_document` refuses those tokens.
 
-This module needs only ``jsonschema``; it does not touch the compiled core.
+This module needs only ``jsonschema`` and :mod:`vtvl.resources`; it calls
+nothing of the compiled core.
 """
 from __future__ import annotations
 
@@ -27,6 +29,8 @@ import jsonschema
 from jsonschema import Draft202012Validator
 from jsonschema.exceptions import ValidationError, best_match
 
+from vtvl import resources
+
 #: kind -> schema file name in schemas/json/
 KINDS = {
     "vehicle": "vehicle.schema.json",
@@ -38,13 +42,13 @@ KINDS = {
 #: kind -> the value the document's ``schema`` key must hold
 SCHEMA_IDS = {kind: f"vtvl.{kind}/1" for kind in KINDS}
 
-SCHEMA_DIR = Path(__file__).resolve().parent.parent / "schemas" / "json"
+SCHEMA_DIR = resources.json_schema_dir()
 
 KeyPath = tuple  # of str (object keys) and int (array indices)
 
 
 class SchemaNotFoundError(FileNotFoundError):
-    """The schema files are not where a repository checkout keeps them."""
+    """A schema file is missing from the package data."""
 
 
 class SchemaValidationError(ValueError):
@@ -94,9 +98,9 @@ def schema_path(kind: str) -> Path:
     path = SCHEMA_DIR / KINDS[_check_kind(kind)]
     if not path.is_file():
         raise SchemaNotFoundError(
-            f"schema file for {kind!r} not found at {path}: the schemas are read from a repository "
-            f"checkout's schemas/json/ and are not part of an installed wheel; run from the "
-            f"repository (or an editable install of it)"
+            f"schema file for {kind!r} not found at {path}: the package data is incomplete "
+            f"(vtvl.resources reads it from {resources.origin()} {resources.data_root()}); "
+            f"reinstall vtvl"
         )
     return path
 

@@ -5,12 +5,14 @@ import shutil
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import pytest
 
 import vtvl
 
 PAPER = vtvl.files.PAPER_DIR
+REPO = Path(__file__).resolve().parents[2]  # the checkout: regress is a development tool reading it
 
 
 def regress(*args):
@@ -84,7 +86,7 @@ def test_job_without_reason_is_refused(tmp_path):
 
 # ---------------------------------------------------------------------------------------------- new job kinds
 
-JOBS = PAPER.parent / "regression"
+JOBS = REPO / "jobs" / "regression"
 
 
 def junit_failures(path):
@@ -109,8 +111,7 @@ def test_trace_replay_reproduces_the_closed_loop_that_made_it(tmp_path):
     assert len(doc["steps"]["t_s"]) == 20
     trace = read_trace(tmp_path / "t.json")
     made = trace["made_with"]
-    r = replay_trace(trace, vtvl.files.REPO_ROOT / made["vehicle"], vtvl.files.REPO_ROOT / made["controller"],
-                     vtvl.files.REPO_ROOT / made["scenario_file"], "sqp")
+    r = replay_trace(trace, REPO / made["vehicle"], REPO / made["controller"], REPO / made["scenario_file"], "sqp")
     assert r["command_max_deviation"] == 0.0
     assert r["qp_iterations_total"] == sum(doc["steps"]["qp_iterations"])
     assert r["sqp_iterations_max"] == max(doc["steps"]["sqp_iterations"])

@@ -6,24 +6,15 @@ malformed_variants.py is refused with an error that names the mutated key.
 """
 from __future__ import annotations
 
-import importlib.util
 import json
 import re
-import sys
-from pathlib import Path
 
 import pytest
 from jsonschema import Draft202012Validator
 
 import malformed_variants as mv
 
-try:
-    from vtvl import schemas
-except ImportError:  # the compiled core is not built; the schema helper does not need it
-    _spec = importlib.util.spec_from_file_location("vtvl_schemas_standalone", mv.REPO / "vtvl" / "schemas.py")
-    schemas = importlib.util.module_from_spec(_spec)
-    sys.modules[_spec.name] = schemas
-    _spec.loader.exec_module(schemas)
+from vtvl import resources, schemas
 
 KINDS = mv.KINDS
 IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
@@ -326,15 +317,16 @@ def test_unknown_kind_is_refused():
 
 def test_missing_schema_directory_gives_a_clear_error(monkeypatch, tmp_path):
     monkeypatch.setattr(schemas, "SCHEMA_DIR", tmp_path / "nowhere")
-    with pytest.raises(schemas.SchemaNotFoundError, match="repository") as excinfo:
+    with pytest.raises(schemas.SchemaNotFoundError, match="package data is incomplete") as excinfo:
         schemas.schema_path("vehicle")
     assert isinstance(excinfo.value, FileNotFoundError)
     assert "vehicle.schema.json" in str(excinfo.value)
 
 
-def test_schema_dir_is_relative_to_the_repository():
-    assert schemas.SCHEMA_DIR == Path(schemas.__file__).resolve().parent.parent / "schemas" / "json"
-    assert schemas.SCHEMA_DIR == mv.REPO / "schemas" / "json"
+def test_schema_dir_is_the_package_data_of_the_checkout_in_an_editable_install():
+    # the tests run against the editable install (make setup): no copy, the checkout's own schemas
+    assert resources.origin() == "checkout"
+    assert schemas.SCHEMA_DIR == resources.json_schema_dir() == mv.REPO / "schemas" / "json"
 
 
 def test_load_schema_returns_independent_copies():

@@ -16,7 +16,8 @@ from typing import Literal, Optional
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-REPO = Path(__file__).resolve().parents[2]
+from vtvl import resources
+
 # the analytic problems with known optima; rosenbrock_failing (a simulator that raises on purpose) is
 # test-only and must be allowed explicitly
 DEFAULT_EVALUATORS = ["vtvl.study.evaluate:closed_loop", "vtvl.study.analytic:rosenbrock",
@@ -59,8 +60,10 @@ class ServiceConfig(_Model):
     max_flight_seconds_per_study: float = Field(default=2e6, gt=0)   # planned flights x flight seconds
     max_flight_seconds_per_token: float = Field(default=1e7, gt=0)   # summed over an owner's queued studies
     page_size_max: int = Field(default=200, ge=1)
-    study_dir: str = str(REPO / "jobs" / "studies")   # relative base paths of submitted studies start here
-    files_root: str = str(REPO / "jobs")              # and must stay inside this tree
+    # relative base paths of submitted studies start here and must stay inside files_root (default:
+    # the shipped jobs/studies and jobs/, see vtvl.resources)
+    study_dir: str = Field(default_factory=lambda: str(resources.studies_dir()))
+    files_root: str = Field(default_factory=lambda: str(resources.jobs_dir()))
     allowed_evaluators: list[str] = Field(default_factory=lambda: list(DEFAULT_EVALUATORS))
     sse_poll_s: float = Field(default=1.0, gt=0)      # the store is read at least this often per SSE client
     sse_keepalive_s: float = Field(default=15.0, gt=0)

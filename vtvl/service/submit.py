@@ -99,8 +99,8 @@ def relative_paths(text: str, cfg: ServiceConfig) -> str:
         rel = Path(base).relative_to(root).as_posix() if _inside(Path(base), root) else None
         text = text.replace(base + "/", "" if not rel or rel == "." else rel + "/")
         text = text.replace(base, rel if rel and rel != "." else ".")
-    from vtvl.files import REPO_ROOT
-    return text.replace(str(REPO_ROOT) + "/", "<server>/")
+    from vtvl.resources import install_root
+    return text.replace(str(install_root()) + "/", "<server>/")
 
 
 def _inside(p: Path, root: Path) -> bool:

@@ -36,10 +36,11 @@ from typing import Any, Literal, Optional, Union
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from vtvl import resources
 from vtvl._core import InputError
 
 SCHEMA_ID = "vtvl.study/1"
-SCHEMA_FILE = Path(__file__).resolve().parents[2] / "schemas" / "json" / "study.schema.json"
+SCHEMA_FILE = resources.json_schema("study")
 DEFAULT_EVALUATOR = "vtvl.study.evaluate:closed_loop"
 
 #: per-seed metrics of the closed-loop evaluator (vtvl.simulate)

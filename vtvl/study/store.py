@@ -87,9 +87,10 @@ import time
 from pathlib import Path
 from typing import Any, Iterable, Iterator, Optional
 
+from vtvl import resources
 from vtvl.study import pareto as pareto_math
 
-SQL_DIR = Path(__file__).resolve().parents[2] / "schemas" / "sql"
+SQL_DIR = resources.migrations_dir()
 TASK_STATES = ("pending", "running", "complete", "failed")
 STUDY_STATES = ("pending", "running", "complete", "failed", "cancelled")  # public: cancelled from cancelled_at
 TERMINAL_EVENTS = ("study_done", "study_cancelled")
