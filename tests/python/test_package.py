@@ -52,11 +52,10 @@ def test_every_reader_of_data_goes_through_resources():
         assert "__file__" not in text, f"{path.relative_to(REPO)} reads files relative to itself"
 
 
-def test_the_layout_lists_existing_checkout_folders_and_the_wheel_installs_each():
+def test_the_layout_names_checkout_folders_that_hold_files():
+    # CMake installs exactly these folders into the wheel (test_wheel_install.py compares the copies)
     for rel in resources.LAYOUT.values():
-        assert (REPO / rel).is_dir(), rel
-    cmake = (REPO / "CMakeLists.txt").read_text()
-    assert "vtvl/resources.py" in cmake and "DESTINATION vtvl/_data/${_dir}" in cmake
+        assert any(p.is_file() for p in (REPO / rel).iterdir()), rel
 
 
 def test_regress_takes_the_repository_explicitly(tmp_path):

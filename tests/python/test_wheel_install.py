@@ -7,6 +7,9 @@ outside the checkout runs ``vtvl vehicle show``, one short ``vtvl simulate``,
 opens a store, validates a study file, starts ``vtvl serve`` on a loopback port
 for one health request, and checks the type stubs. Each result is compared with
 the same call made here, in the editable install that reads the checkout.
+
+``VTVL_WHEEL_BUILD_DIR`` (a folder outside the checkout) keeps the wheel's CMake
+build between runs, so a second run recompiles only what changed.
 """
 from __future__ import annotations
 
@@ -48,8 +51,10 @@ def installed(tmp_path_factory):
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV", "PYTHONHOME")}
     env.setdefault("CMAKE_BUILD_PARALLEL_LEVEL", "2")
     t0 = time.perf_counter()
+    build = Path(os.environ.get("VTVL_WHEEL_BUILD_DIR") or tmp / "build").resolve()
+    assert REPO not in build.parents, "the wheel's build folder must be outside the checkout"
     _run([sys.executable, "-m", "pip", "wheel", REPO, "--no-deps", "--no-build-isolation", "-q",
-          "-w", tmp / "dist", f"-Cbuild-dir={tmp / 'build'}"], cwd=tmp, env=env)
+          "-w", tmp / "dist", f"-Cbuild-dir={build}"], cwd=tmp, env=env)
     wheels = sorted((tmp / "dist").glob("vtvl-*.whl"))
     assert len(wheels) == 1, wheels
     _run([sys.executable, "-m", "venv", tmp / "venv"], cwd=tmp, env=env)
@@ -98,9 +103,13 @@ if FULL:
         import vtvl
         ours = vtvl.simulate("pid", seeds=[0], estimator="truth", threads=1, keep_trajectories=False)
         assert len(theirs["runs"]) == 1 and "landing_error_xy_m" in theirs["runs"][0]
-        # the same flight, bit for bit (the text form: NaN metrics compare equal too)
-        assert json.dumps(theirs["runs"][0], sort_keys=True) == json.dumps({"seed": 0, **ours.runs[0]["metrics"]},
-                                                                          sort_keys=True)
+        # the same flight, bit for bit (the text form: NaN metrics compare equal too), except the
+        # controller's measured solve times (wall clock)
+        def flight(m):
+            return json.dumps({k: v for k, v in m.items() if not k.startswith(("solve_time_", "wall"))},
+                              sort_keys=True)
+        assert flight(theirs["runs"][0]) == flight({"seed": 0, **ours.runs[0]["metrics"]})
+        assert "touchdown_error_xy_m" in flight(theirs["runs"][0])
 
     def test_a_store_opens_with_every_migration(installed):
         bin_, pkg, run, env, _ = installed
