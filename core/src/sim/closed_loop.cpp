@@ -348,7 +348,10 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
                                                                             : DisturbanceObserverSettings{}.moment_gain);
     if (observer && k > 0 && !observer_holds) {
       // The observer's model has no backlash: it sees the gimbal-side commands (before the inverse).
-      observer->update(t_k - Ts, x_prev_est, u_obs_before_switch, t_last_switch, u_obs_prev, t_k, x_est, mass);
+      // Until the mission detects lift-off the feet carry weight: the force holds, the moment
+      // learns (the CG offset's moment turns the vehicle about the unloading feet).
+      const bool airborne = !mission || mission->phase() == MissionPhase::flight;
+      observer->update(t_k - Ts, x_prev_est, u_obs_before_switch, t_last_switch, u_obs_prev, t_k, x_est, mass, airborne);
       nmpc->set_disturbance(observer->force_ned_N(), observer->moment_body_Nm());
     }
     // Controller.

@@ -24,12 +24,10 @@ void DisturbanceObserver::integrate(State& x, const Input& u, double dt, const M
 }
 
 void DisturbanceObserver::update(double t_prev, const State& x_prev, const Input& u_before, double t_switch,
-                                 const Input& u_after, double t, const State& x_now, double mass_kg) {
+                                 const Input& u_after, double t, const State& x_now, double mass_kg,
+                                 bool learn_force) {
   const double dt = t - t_prev;
   if (dt <= 0) return;
-  // On the ground the contact forces are not a disturbance to carry into flight; the moment is:
-  // as the feet unload, the CG offset's moment turns the vehicle about them.
-  const bool near_ground = x_prev(ix::pos + 2) > -s_.ground_clearance_m || x_now(ix::pos + 2) > -s_.ground_clearance_m;
   const MassProperties mp = model_.mass_properties(model_.fuel_for_mass(mass_kg));
   State x = x_prev;
   const double ts = std::clamp(t_switch, t_prev, t);
@@ -37,7 +35,7 @@ void DisturbanceObserver::update(double t_prev, const State& x_prev, const Input
   integrate(x, u_after, t - ts, mp);
   const Vec3 dv = x_now.segment<3>(ix::vel) - x.segment<3>(ix::vel);
   const Vec3 dw = x_now.segment<3>(ix::omega) - x.segment<3>(ix::omega);
-  Vec3 F = env_.force_disturbance_ned_N + (near_ground ? 0.0 : s_.force_gain) * mp.mass_kg * dv / dt;
+  Vec3 F = env_.force_disturbance_ned_N + (learn_force ? s_.force_gain : 0.0) * mp.mass_kg * dv / dt;
   Vec3 M = env_.moment_disturbance_body_Nm + s_.moment_gain * mp.inertia_kgm2 * dw / dt;
   if (F.norm() > s_.force_max_N) F *= s_.force_max_N / F.norm();
   if (M.norm() > s_.moment_max_Nm) M *= s_.moment_max_Nm / M.norm();

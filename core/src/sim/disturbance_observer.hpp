@@ -15,8 +15,6 @@ struct DisturbanceObserverSettings {
   double moment_gain = 0.25;         // fraction of the innovation moment taken per step [-]
   double force_max_N = 10.0;         // clamp on |force| [N]
   double moment_max_Nm = 2.0;        // clamp on |moment| [N m]
-  double ground_clearance_m = 0.01;  // the force is frozen while p_down > -this (on or near the ground) [m];
-                                     // the moment learns there (the feet unloading about the CG offset)
   int rk4_substeps = 8;              // prediction substeps per interval
 };
 
@@ -24,8 +22,10 @@ class DisturbanceObserver {
  public:
   DisturbanceObserver(const VehicleModel& prediction_model, const DisturbanceObserverSettings& s = {});
   // x_prev: the estimate at t_prev; u_before until t_switch, u_after to t; x_now the new estimate.
+  // learn_force false holds the force (the feet still carry weight: their
+  // reaction is no disturbance to carry into flight); the moment learns.
   void update(double t_prev, const State& x_prev, const Input& u_before, double t_switch, const Input& u_after,
-              double t, const State& x_now, double mass_kg);
+              double t, const State& x_now, double mass_kg, bool learn_force = true);
   void set_moment_gain(double g) { s_.moment_gain = g; }  // the take-off's fast gain, then the flight's
   const Vec3& force_ned_N() const { return env_.force_disturbance_ned_N; }
   const Vec3& moment_body_Nm() const { return env_.moment_disturbance_body_Nm; }
