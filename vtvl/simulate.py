@@ -73,18 +73,15 @@ def summarize(df: pd.DataFrame) -> dict:
 
 
 def resolve_case(scenario_doc: dict, scenario_label_path: str, label: str, controller: PathOrDict | None):
-    """(plant, controller kind, controller source, case) of a scenario label."""
-    cases = scenario_doc.get("scenarios", {})
-    if label not in cases:
-        raise _core.InputError(f"{scenario_label_path}: scenarios: no scenario named {label!r} "
-                               f"(have {', '.join(cases)})")
-    case = cases[label]
-    for k, eff in enumerate(case.get("nmpc_prediction_includes", [])):
-        if eff != "gimbal_backlash":
-            raise _core.InputError(f"{scenario_label_path}: scenarios.{label}.nmpc_prediction_includes[{k}]: "
-                                   f"unknown effect {eff!r} (the NMPC prediction can include \"gimbal_backlash\")")
+    """(plant, controller kind, controller source, case) of a scenario label.
+
+    The core resolves the case (vtvl/scenario_case.hpp, `_core.scenario_case`: plant, controller kind, EKF
+    model, backlash inverse, NMPC prediction backlash) and flies it (`scenario_case` of
+    `_core.simulate_closed_loop`); here only the tuned controller file is found, relative to the scenario file.
+    """
+    case = _core.scenario_case(json.dumps(scenario_doc), label, scenario_label_path)
     ctrl = controller
-    if case["weights"] != "initial" and controller is None:
+    if case["controller_file"] and controller is None:
         base = Path(scenario_label_path).parent if not scenario_label_path.startswith("<") else default_path("scenario").parent
         ctrl = (base / case["controller_file"]).resolve()
         if not ctrl.exists():
@@ -92,39 +89,7 @@ def resolve_case(scenario_doc: dict, scenario_label_path: str, label: str, contr
                                    "(run the paper-weights design study to make it)")
     if ctrl is None:
         ctrl = default_path("controller")
-    return case["plant"], case.get("controller", "nmpc"), ctrl, case
-
-
-def apply_case_to_controller(controller_text: str, case: dict) -> str:
-    """The controller as a scenario case flies it.
-
-    A case's ``ekf_process_model_includes`` replaces the controller file's
-    (the ideal-model scenarios model no backlash or compliance); without
-    ``gimbal_backlash`` there the backlash inverse is switched off too, since
-    it inverts the play the EKF models.
-
-    A case whose ``nmpc_prediction_includes`` has ``gimbal_backlash``
-    (II-naive) flies without the backlash inverse: the NMPC's prediction
-    model carries the play instead, so the inverse would compensate it twice.
-    """
-    naive = "gimbal_backlash" in case.get("nmpc_prediction_includes", [])
-    if "ekf_process_model_includes" not in case and not naive:
-        return controller_text
-    doc = json.loads(controller_text)
-    comp = doc.get("actuator_compensation")
-    if "ekf_process_model_includes" in case:
-        includes = list(case["ekf_process_model_includes"])
-        doc.setdefault("ekf", {})["process_model_includes"] = includes
-        if comp is not None and "gimbal_backlash" not in includes:
-            comp["gimbal_backlash_inverse"] = False
-    if naive and comp is not None:
-        comp["gimbal_backlash_inverse"] = False
-    return json.dumps(doc)
-
-
-def case_core_options(case: dict) -> dict:
-    """Closed-loop options of a scenario case for _core.simulate_closed_loop (its plant_options)."""
-    return {"nmpc_prediction_backlash": "gimbal_backlash" in case.get("nmpc_prediction_includes", [])}
+    return case["plant"], case["controller"], ctrl, case
 
 
 def engine_switch_commands(cmds: pd.DataFrame, switch_times, switch_states) -> pd.DataFrame:
@@ -156,22 +121,22 @@ def simulate(scenario: str = "I", seeds=(0,), vehicle: PathOrDict | None = None,
     plant, kind, ctrl_src, case = resolve_case(sdoc, slabel, scenario, controller)
     ctext, clabel, _ = read_json_source(ctrl_src, "controller")
     _core.validate_controller(ctext, clabel)
-    ctext = apply_case_to_controller(ctext, case)
     seeds = [int(s) for s in seeds]
-    core_options = {**case_core_options(case), **plant_options}
+    core_options = dict(plant_options)
     runs: list[dict] = []
     chunk = max(1, threads or (_os_cpus()))
     for i in range(0, len(seeds), chunk):
         part = seeds[i:i + chunk]
-        runs += _core.simulate_closed_loop(vtext, ctext, stext, plant, kind, estimator, nmpc_method, compute_delay_s,
+        runs += _core.simulate_closed_loop(vtext, ctext, stext, "", "", estimator, nmpc_method, compute_delay_s,
                                            measured_delay, True, part, threads, keep_trajectories, core_options,
-                                           stop=stop)
+                                           stop=stop, scenario_case=scenario)
         if progress:
             progress(len(runs), len(seeds))
     result = ScenarioRun(scenario, [], {}, {"plant": plant, "controller": kind, "controller_file": str(clabel),
                                             "estimator": estimator, "nmpc_method": nmpc_method or "file",
                                             "compute_delay_s": compute_delay_s,
-                                            "nmpc_prediction_backlash": core_options["nmpc_prediction_backlash"],
+                                            "nmpc_prediction_backlash": bool(core_options.get(
+                                                "nmpc_prediction_backlash", case["nmpc_prediction_backlash"])),
                                             "deterministic": not measured_delay})
     for r in runs:
         if "sensors" in r:

@@ -1,12 +1,18 @@
 // Bindings of the high-fidelity plant: an open-loop run under a command
-// sequence returning sensor samples and the true state.
+// sequence returning sensor samples and the true state; the parts of its
+// right-hand side over whole logs (the actuator chains under a command
+// series, the forces and moments at given states) and eq. 5 on arrays.
 #include <nanobind/eigen/dense.h>
 #include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
+#include <nanobind/stl/optional.h>
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
 
 #include "bindings.hpp"
+#include "plant/plant_parts.hpp"
 #include "vtvl/plant.hpp"
+#include "vtvl/throttle_map.hpp"
 
 namespace nb = nanobind;
 using namespace nb::literals;
@@ -65,6 +71,61 @@ PlantConfig config_from(const VehicleParams& v, const std::string& plant, const 
   if (opt.contains("cg_offset_m")) c.cg_offset_m += nb::cast<Vec3>(opt["cg_offset_m"]);
   return c;
 }
+
+using CArray = nb::ndarray<const double, nb::c_contig, nb::device::cpu>;
+
+// An (N x cols) array argument as a row-major map; ValueError naming the argument otherwise.
+Eigen::Map<const RowMatX> matrix_arg(const CArray& a, const char* name, long cols) {
+  if (a.ndim() != 2 || static_cast<long>(a.shape(1)) != cols)
+    throw nb::value_error((std::string(name) + " must be an (N, " + std::to_string(cols) + ") array of floats, got " +
+                           std::to_string(a.ndim()) + " dimension(s)" +
+                           (a.ndim() == 2 ? " with " + std::to_string(a.shape(1)) + " columns" : std::string()))
+                              .c_str());
+  return Eigen::Map<const RowMatX>(a.data(), static_cast<long>(a.shape(0)), cols);
+}
+
+// A 1-D array argument of `n` entries (n < 0: any).
+std::vector<double> vector_arg(const CArray& a, const char* name, long n) {
+  if (a.ndim() != 1 || (n >= 0 && static_cast<long>(a.shape(0)) != n))
+    throw nb::value_error((std::string(name) + " must be a 1-D array of " +
+                           (n >= 0 ? std::to_string(n) + " floats" : std::string("floats")))
+                              .c_str());
+  return std::vector<double>(a.data(), a.data() + a.shape(0));
+}
+
+// 0/1 flags, one per row (none given: all on).
+std::vector<bool> flags_arg(const std::optional<CArray>& a, const char* name, long n) {
+  if (!a) return {};
+  const std::vector<double> v = vector_arg(*a, name, n);
+  std::vector<bool> out;
+  for (double x : v) {
+    if (x != 0.0 && x != 1.0) throw nb::value_error((std::string(name) + " must hold 0 or 1").c_str());
+    out.push_back(x == 1.0);
+  }
+  return out;
+}
+
+// Eq. 5 (vtvl/throttle_map.hpp) applied to a float or every entry of an array.
+nb::object map_array(const nb::object& v, double (*f)(double, double), double ke) {
+  if (nb::isinstance<nb::float_>(v) || nb::isinstance<nb::int_>(v)) return nb::cast(f(ke, nb::cast<double>(v)));
+  const CArray a = nb::cast<CArray>(v);
+  const size_t n = a.size();
+  double* out = new double[n];
+  for (size_t k = 0; k < n; ++k) out[k] = f(ke, a.data()[k]);
+  nb::capsule owner(out, [](void* p) noexcept { delete[] static_cast<double*>(p); });
+  std::vector<size_t> shape(a.ndim());
+  for (size_t d = 0; d < a.ndim(); ++d) shape[d] = a.shape(d);
+  return nb::ndarray<nb::numpy, double>(out, a.ndim(), shape.data(), owner).cast();
+}
+
+const char* kActuatorColumns[] = {
+    "cmd_filtered_gimbal_x_rad", "cmd_filtered_gimbal_y_rad", "cmd_filtered_gimbal_z_rad", "cmd_filtered_throttle",
+    "motor_x_rad", "motor_y_rad", "motor_z_rad", "play_x_rad", "play_y_rad", "play_z_rad",
+    "gimbal_x_rad", "gimbal_y_rad", "gimbal_z_rad", "gimbal_rate_x_rad_s", "gimbal_rate_y_rad_s", "gimbal_rate_z_rad_s",
+    "thrust_axis_x_rad", "thrust_axis_y_rad", "thrust_axis_z_rad", "thrust_axis_rate_x_rad_s",
+    "thrust_axis_rate_y_rad_s", "thrust_axis_rate_z_rad_s", "throttle_state", "throttle_state_rate"};
+constexpr int kActuatorCols = sizeof(kActuatorColumns) / sizeof(kActuatorColumns[0]);
+static_assert(kActuatorCols == px::fuel - px::cmd);
 
 }  // namespace
 
@@ -164,6 +225,108 @@ void bind_plant(nb::module_& m) {
       "vehicle_json"_a, "scenario_json"_a, "plant"_a, "seed"_a, "t_cmd"_a, "u_cmd"_a, "t_end"_a,
       "truth_dt_s"_a = 0.01, "options"_a = nb::dict(), "engine_on"_a = std::vector<bool>(),
       "Runs the high-fidelity plant open loop under zero-order-held commands");
+
+  m.def("effective_throttle", [](double ke, const nb::object& xi) {
+    return map_array(xi, [](double k, double x) { return effective_throttle(k, x); }, ke);
+  }, "ke"_a, "xi"_a, "sigma(xi) of eq. 5, floored at 0 (vtvl/throttle_map.hpp), of a float or an array");
+  m.def("throttle_state_for", [](double ke, const nb::object& sigma) {
+    return map_array(sigma, [](double k, double s) { return throttle_state_for(k, s); }, ke);
+  }, "ke"_a, "sigma"_a, "xi with sigma(xi) = sigma (eq. 5), sigma taken within [0, 1], of a float or an array");
+
+  {
+    nb::dict layout;  // the plant state vector's blocks: name -> first index (vtvl/plant.hpp, namespace px)
+    const std::pair<const char*, int> blocks[] = {
+        {"q", px::q}, {"omega_i", px::omega_i}, {"dr", px::dr}, {"v", px::v}, {"cmd", px::cmd},
+        {"motor", px::motor}, {"play", px::play}, {"gimbal", px::gimbal}, {"gimbal_rate", px::gimbal_rate},
+        {"flex", px::flex}, {"flex_rate", px::flex_rate}, {"throttle", px::throttle},
+        {"throttle_rate", px::throttle_rate}, {"fuel", px::fuel}, {"n", px::n}};
+    for (const auto& b : blocks) layout[b.first] = b.second;
+    m.attr("plant_state_layout") = layout;
+  }
+  m.attr("plant_actuator_columns") = std::vector<std::string>(kActuatorColumns, kActuatorColumns + kActuatorCols);
+  m.def(
+      "plant_actuator_chain",
+      [](const std::string& vehicle_json, const std::string& plant, const CArray& t_cmd_a, const CArray& u_cmd_a,
+         const CArray& t_out_a, double sigma0, const CArray& gimbal0_a, const nb::dict& options,
+         const std::optional<CArray>& engine_on_a) {
+        const VehicleParams v = parse_vehicle_json(vehicle_json, "<vehicle>");
+        const PlantConfig cfg = config_from(v, plant, options);
+        const std::vector<double> t_cmd = vector_arg(t_cmd_a, "t_cmd", -1);
+        const auto U = matrix_arg(u_cmd_a, "u_cmd", kNu);
+        if (U.rows() != static_cast<long>(t_cmd.size()) || t_cmd.empty())
+          throw nb::value_error("u_cmd must have one row per entry of t_cmd, at least one");
+        const std::vector<double> t_out = vector_arg(t_out_a, "t_out", -1);
+        const std::vector<double> g0 = vector_arg(gimbal0_a, "gimbal0", 3);
+        const std::vector<bool> on = flags_arg(engine_on_a, "engine_on", static_cast<long>(t_cmd.size()));
+        std::vector<Input> u(t_cmd.size());
+        for (size_t k = 0; k < u.size(); ++k) u[k] = U.row(static_cast<long>(k)).transpose();
+        std::vector<VecX> xs;
+        {
+          nb::gil_scoped_release release;
+          try {
+            xs = plant_parts::actuator_chain(v, cfg, t_cmd, u, on, Vec3(g0[0], g0[1], g0[2]), sigma0, t_out);
+          } catch (const std::invalid_argument& e) {
+            nb::gil_scoped_acquire gil;
+            throw nb::value_error(e.what());
+          }
+        }
+        RowMatX out(static_cast<long>(xs.size()), kActuatorCols);
+        for (size_t k = 0; k < xs.size(); ++k)
+          out.row(static_cast<long>(k)) = xs[k].segment<kActuatorCols>(px::cmd).transpose();
+        return out;
+      },
+      "vehicle_json"_a, "plant"_a, "t_cmd"_a, "u_cmd"_a, "t_out"_a, "sigma0"_a, "gimbal0"_a,
+      "options"_a = nb::dict(), "engine_on"_a = nb::none(),
+      "The plant's actuator chains alone under zero-order-held commands (u_cmd (N, 4) from t_cmd), from rest at "
+      "gimbal0 and the steady throttle ratio sigma0: an (len(t_out), 24) array, columns plant_actuator_columns");
+
+  m.def(
+      "plant_forces",
+      [](const std::string& vehicle_json, const std::string& scenario_json, const std::string& plant,
+         const CArray& states_a, const std::optional<CArray>& wind_a, const std::optional<CArray>& engine_on_a,
+         const nb::dict& options) {
+        const VehicleParams v = parse_vehicle_json(vehicle_json, "<vehicle>");
+        const ScenarioParams s = parse_scenario_json(scenario_json, "<scenario>");
+        const PlantConfig cfg = config_from(v, plant, options);
+        const auto X = matrix_arg(states_a, "states", px::n);
+        const long n = X.rows();
+        const bool has_wind = wind_a.has_value();
+        const auto W = has_wind ? matrix_arg(*wind_a, "wind", 3) : Eigen::Map<const RowMatX>(nullptr, 0, 3);
+        if (has_wind && W.rows() != n) throw nb::value_error("wind must have one row per row of states");
+        const std::vector<bool> on = flags_arg(engine_on_a, "engine_on", n);
+        const int feet = static_cast<int>(v.landing_gear.feet_body_m.size());
+        RowMatX F(n, 3), M(n, 3), C(n, 3), CM(n, 3), FN(n, feet), S(n, 4);
+        {
+          nb::gil_scoped_release release;
+          const Plant p(v, s, cfg, 0);
+          for (long k = 0; k < n; ++k) {
+            const VecX x = X.row(k).transpose();
+            const Vec3 w = has_wind ? Vec3(W.row(k).transpose()) : Vec3::Zero();
+            const PlantForces f = p.forces_at(x, w, on.empty() || on[static_cast<size_t>(k)]);
+            F.row(k) = f.force_body.transpose();
+            M.row(k) = f.moment_body.transpose();
+            C.row(k) = f.contact_ned.transpose();
+            CM.row(k) = f.contact_moment_body.transpose();
+            for (int j = 0; j < feet; ++j) FN(k, j) = f.foot_normal_N[static_cast<size_t>(j)];
+            S.row(k) << f.thrust_each, f.fuel_flow, f.height, f.contact ? 1.0 : 0.0;
+          }
+        }
+        nb::dict d;
+        d["force_body_N"] = F;
+        d["moment_body_Nm"] = M;
+        d["contact_ned_N"] = C;
+        d["contact_moment_body_Nm"] = CM;
+        d["foot_normal_N"] = FN;
+        d["thrust_each_N"] = Eigen::VectorXd(S.col(0));
+        d["fuel_flow_kg_s"] = Eigen::VectorXd(S.col(1));
+        d["height_m"] = Eigen::VectorXd(S.col(2));
+        d["contact"] = Eigen::VectorXd(S.col(3));
+        return d;
+      },
+      "vehicle_json"_a, "scenario_json"_a, "plant"_a, "states"_a,
+      "wind"_a = nb::none(), "engine_on"_a = nb::none(), "options"_a = nb::dict(),
+      "The plant's forces and moments at each row of states (N, 38; the plant state layout) with the wind (N, 3; "
+      "empty: calm) and engine switch (N; empty: on), the ground under the scenario's initial state: a dict of arrays");
 }
 
 }  // namespace vtvl_py

@@ -4,11 +4,14 @@
 
 #include <nanobind/eigen/dense.h>
 #include <nanobind/nanobind.h>
+#include <nanobind/stl/optional.h>
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
 
 #include "bindings.hpp"
 #include "vtvl/closed_loop.hpp"
+#include "vtvl/errors.hpp"
+#include "vtvl/scenario_case.hpp"
 
 namespace nb = nanobind;
 using namespace nb::literals;
@@ -76,24 +79,67 @@ nb::dict metrics_dict(const ClosedLoopMetrics& m) {
   return d;
 }
 
+nb::dict case_dict(const ScenarioCaseEffects& e) {
+  nb::dict d;
+  d["label"] = e.label;
+  d["plant"] = e.plant;
+  d["controller"] = e.controller;
+  d["weights"] = e.weights;
+  d["controller_file"] = e.controller_file;
+  d["nmpc_prediction_backlash"] = e.nmpc_prediction_backlash;
+  d["ekf_process_model_includes"] = e.ekf_process_model_includes;
+  d["backlash_inverse_allowed"] = e.backlash_inverse_allowed;
+  return d;
+}
+
 }  // namespace
 
 void bind_sim(nb::module_& m) {
+  m.def(
+      "scenario_case",
+      [](const std::string& scenario_json, const std::string& label, const std::string& file_label) {
+        return case_dict(resolve_scenario_case(parse_scenario_json(scenario_json, file_label), label, file_label));
+      },
+      "scenario_json"_a, "label"_a, "file_label"_a = "<scenario>",
+      "What the scenario label means (vtvl/scenario_case.hpp): plant, controller, weights, controller_file "
+      "(relative to the scenario file; '' = the controller given), nmpc_prediction_backlash, "
+      "ekf_process_model_includes (None: the controller file's), backlash_inverse_allowed");
+  m.def(
+      "scenario_case_controller",
+      [](const std::string& controller_json, const std::string& scenario_json, const std::string& label) {
+        const ScenarioParams s = parse_scenario_json(scenario_json, "<scenario>");
+        const ControllerParams c =
+            controller_for_case(parse_controller_json(controller_json, "<controller>"), resolve_scenario_case(s, label));
+        nb::dict d;
+        d["ekf_process_model_includes"] = c.ekf.process_model_includes;
+        d["gimbal_backlash_inverse"] = c.compensation.gimbal_backlash_inverse;
+        return d;
+      },
+      "controller_json"_a, "scenario_json"_a, "label"_a,
+      "The controller file's parts a scenario case changes, as the case flies them: "
+      "ekf_process_model_includes, gimbal_backlash_inverse");
   m.def(
       "simulate_closed_loop",
       [](const std::string& vehicle_json, const std::string& controller_json, const std::string& scenario_json,
          const std::string& plant, const std::string& controller, const std::string& estimator,
          const std::string& nmpc_method, double compute_delay_s, bool measured_delay, bool draw_cg_offset,
          const std::vector<std::uint64_t>& seeds, int threads, bool keep_trajectories, const nb::dict& plant_options,
-         const nb::object& stop) {
+         const nb::object& stop, const std::string& scenario_case) {
         const VehicleParams v = parse_vehicle_json(vehicle_json, "<vehicle>");
-        const ControllerParams c = parse_controller_json(controller_json, "<controller>");
+        ControllerParams c = parse_controller_json(controller_json, "<controller>");
         const ScenarioParams s = parse_scenario_json(scenario_json, "<scenario>");
         ClosedLoopConfig cfg;
-        cfg.controller = controller;
+        if (!scenario_case.empty()) {  // the case configures the flight; explicit plant / controller override it
+          const ScenarioCaseEffects e = resolve_scenario_case(s, scenario_case);
+          c = controller_for_case(c, e);
+          configure_for_case(cfg, v, e);
+        } else if (plant.empty()) {
+          throw InputError("", "plant", "name a plant (\"ideal\" | \"mismatch\") or a scenario_case");
+        }
+        if (!controller.empty()) cfg.controller = controller;
+        if (!plant.empty()) cfg.plant = make_plant_config(v, plant);
         cfg.estimator = estimator;
         cfg.nmpc_method = nmpc_method;
-        cfg.plant = make_plant_config(v, plant);
         read_option(plant_options, "wind", cfg.plant.wind);
         read_option(plant_options, "sensor_noise", cfg.plant.sensor_noise);
         read_option(plant_options, "servo_reaction_torque", cfg.plant.servo_reaction_torque);
@@ -157,13 +203,15 @@ void bind_sim(nb::module_& m) {
         }
         return out;
       },
-      "vehicle_json"_a, "controller_json"_a, "scenario_json"_a, "plant"_a, "controller"_a = "nmpc",
+      "vehicle_json"_a, "controller_json"_a, "scenario_json"_a, "plant"_a = "", "controller"_a = "",
       "estimator"_a = "ekf", "nmpc_method"_a = "", "compute_delay_s"_a = 0.01, "measured_delay"_a = false,
       "draw_cg_offset"_a = true, "seeds"_a = std::vector<std::uint64_t>{0}, "threads"_a = 0,
-      "keep_trajectories"_a = true, "plant_options"_a = nb::dict(), "stop"_a = nb::none(),
-      "Closed-loop flights (one per seed) of the scenario; results in seed order. `stop`: a callable asked "
-      "once per controller step; when it returns true the flights end with RuntimeError('... stopped by the "
-      "caller ...')");
+      "keep_trajectories"_a = true, "plant_options"_a = nb::dict(), "stop"_a = nb::none(), "scenario_case"_a = "",
+      "Closed-loop flights (one per seed) of the scenario; results in seed order. `scenario_case`: the label "
+      "whose case (vtvl/scenario_case.hpp) sets the plant, the controller kind, the controller file's EKF model and "
+      "backlash inverse and the NMPC's prediction backlash; `plant` and `controller` ('' = the case's, or nmpc) "
+      "override it. `stop`: a callable asked once per controller step; when it returns true the flights end with "
+      "RuntimeError('... stopped by the caller ...')");
 }
 
 }  // namespace vtvl_py

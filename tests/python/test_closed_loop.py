@@ -177,13 +177,16 @@ def test_without_the_backlash_inverse_scenario_II_limit_cycles():
 
 
 def test_ideal_model_cases_fly_a_controller_without_backlash_models():
-    from vtvl.simulate import apply_case_to_controller
+    from vtvl import _core
     text = (PAPER / "controller.json").read_text()
-    scen = json.loads((PAPER / "scenario.json").read_text())["scenarios"]
-    ideal = json.loads(apply_case_to_controller(text, scen["I"]))
-    assert ideal["ekf"]["process_model_includes"] == []
-    assert ideal["actuator_compensation"]["gimbal_backlash_inverse"] is False
-    assert apply_case_to_controller(text, scen["II"]) == text  # II flies the file as it is
+    stext = (PAPER / "scenario.json").read_text()
+    file_ekf = json.loads(text)["ekf"]["process_model_includes"]
+    ideal = _core.scenario_case_controller(text, stext, "I")
+    assert ideal == {"ekf_process_model_includes": [], "gimbal_backlash_inverse": False}
+    # II flies the file as it is
+    assert _core.scenario_case_controller(text, stext, "II") == {
+        "ekf_process_model_includes": file_ekf,
+        "gimbal_backlash_inverse": json.loads(text)["actuator_compensation"]["gimbal_backlash_inverse"]}
 
 
 # ---- II-naive: the backlash also in the NMPC prediction model ----
@@ -194,14 +197,14 @@ def scenario_II_naive():
 
 
 def test_II_naive_flies_the_play_in_the_nmpc_without_the_backlash_inverse():
-    from vtvl.simulate import apply_case_to_controller, case_core_options
+    from vtvl import _core
     text = (PAPER / "controller.json").read_text()
-    case = json.loads((PAPER / "scenario.json").read_text())["scenarios"]["II-naive"]
-    doc = json.loads(apply_case_to_controller(text, case))
-    assert doc["actuator_compensation"]["gimbal_backlash_inverse"] is False  # the model handles the play instead
-    assert doc["ekf"] == json.loads(text)["ekf"]  # the EKF as in II (it models the play)
-    assert case_core_options(case) == {"nmpc_prediction_backlash": True}
-    assert case_core_options({"plant": "mismatch"}) == {"nmpc_prediction_backlash": False}
+    stext = (PAPER / "scenario.json").read_text()
+    ctrl = _core.scenario_case_controller(text, stext, "II-naive")
+    assert ctrl["gimbal_backlash_inverse"] is False  # the model handles the play instead
+    assert ctrl["ekf_process_model_includes"] == json.loads(text)["ekf"]["process_model_includes"]  # as in II
+    assert _core.scenario_case(stext, "II-naive")["nmpc_prediction_backlash"] is True
+    assert _core.scenario_case(stext, "II")["nmpc_prediction_backlash"] is False
 
 
 def test_II_naive_is_unstable_where_II_is_stable(scenario_II_naive, scenario_II_ten):

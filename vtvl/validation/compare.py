@@ -113,9 +113,9 @@ def base_scenario(initial_state: dict | None = None) -> dict:
 
 
 def throttle_state_of(sigma: float, ke: float) -> float:
-    """xi with sigma = (e^(ke xi) - 1) / (e^ke - 1) (eq. 5)."""
-    sigma = min(max(sigma, 0.0), 1.0)
-    return float(np.log1p(sigma * np.expm1(ke)) / ke)
+    """xi with sigma = (e^(ke xi) - 1) / (e^ke - 1) (eq. 5), sigma within [0, 1] (the core's, vtvl/throttle_map.hpp)."""
+    from vtvl import _core
+    return float(_core.throttle_state_for(float(ke), float(sigma)))
 
 
 def replay_actuators(vehicle: dict, effects: dict, commands: pd.DataFrame, duration_s: float,
@@ -441,7 +441,8 @@ class FlightProblem(Problem):
     def _sigma0(self, effects):
         if isinstance(self._init_throttle, (int, float)):
             ke = float(effects.get("throttle_dynamics", {}).get("ke", self.vehicle["engines"]["throttle"]["ke"]))
-            return (math.exp(ke * self._init_throttle) - 1) / (math.exp(ke) - 1)
+            from vtvl import _core
+            return float(_core.effective_throttle(ke, float(self._init_throttle)))  # eq. 5
         # The hover trim of the model as logged (the candidates' scale is left out: the first
         # second is spent on the ground, outside the residuals, and the replay stays cached).
         trim = self.v.hover_trim(self.v.mass_properties(self.v.fuel_initial_kg)["mass_kg"])["throttle_ratio"]

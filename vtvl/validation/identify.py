@@ -40,18 +40,18 @@ def simulate_throttle(t: np.ndarray, u: np.ndarray, kc: float, ke: float, t_max_
     u = np.clip(np.asarray(u, float), 0, 1)
     grid = np.arange(t[0] if t[0] < 0 else 0.0, t[-1] + dt, dt)
     ug = u[np.clip(np.searchsorted(t, grid + 1e-12, side="right") - 1, 0, len(u) - 1)]
+    from vtvl import _core
+    sigma = _core.effective_throttle  # eq. 5 (vtvl/throttle_map.hpp)
     s0 = float(u[0] if sigma0 is None else sigma0)
-    em1 = math.expm1(ke)
-    xi = math.log1p(s0 * em1) / ke
+    xi = _core.throttle_state_for(ke, s0)
     xd = 0.0
 
     def acc(x, v, uu):
-        sig = (math.exp(ke * x) - 1.0) / em1
-        return kc * (uu - sig) - kc * v
+        return kc * (uu - sigma(ke, x)) - kc * v
 
     out = np.empty(len(grid))
     for i, uu in enumerate(ug):
-        out[i] = (math.exp(ke * xi) - 1.0) / em1
+        out[i] = sigma(ke, xi)
         k1x, k1v = xd, acc(xi, xd, uu)
         k2x, k2v = xd + 0.5 * dt * k1v, acc(xi + 0.5 * dt * k1x, xd + 0.5 * dt * k1v, uu)
         k3x, k3v = xd + 0.5 * dt * k2v, acc(xi + 0.5 * dt * k2x, xd + 0.5 * dt * k2v, uu)

@@ -7,7 +7,8 @@
 // NMPC, its u_prev and the disturbance observer see the commands before it,
 // the EKF (which models the motor and the play) the commands after it.
 // With nmpc_prediction_backlash (II-naive) the NMPC models the play itself;
-// the case is meant to fly without the inverse (simulate.py switches it off).
+// it then flies without the inverse (run_closed_loop switches it off; the
+// scenario cases of vtvl/scenario_case.hpp configure both).
 //
 // Landing modes (scenario landing.mode, or ClosedLoopConfig::landing_mode):
 // flight_test flies the shaped flight plan of vtvl/mission.hpp under the

@@ -38,6 +38,7 @@
 // paper's two-engine ring (radial y axes at 45 and 225 deg) it is zero and the
 // trim reaction cancels; on rings of three or more it cancels as well.
 #pragma once
+#include <array>
 #include <cstdint>
 #include <deque>
 #include <memory>
@@ -162,6 +163,19 @@ struct PlantTruth {
   std::array<double, kMaxFeet> foot_normal_N{};  // normal force per foot [N]
 };
 
+// Forces and moments of the right-hand side at one state (plant/plant_parts.hpp: its parts).
+struct PlantForces {
+  std::array<double, kMaxFeet> foot_normal_N{};  // normal force per foot [N]
+  Vec3 force_body = Vec3::Zero();       // thrust + drag, body [N]
+  Vec3 moment_body = Vec3::Zero();      // about the true CG, body [N m] (thrust, servo reaction, drag, contact)
+  Vec3 contact_ned = Vec3::Zero();      // ground reaction, NED [N]
+  Vec3 contact_moment_body = Vec3::Zero();  // its moment about the CG, body [N m]
+  double thrust_each = 0;               // [N]
+  double fuel_flow = 0;                 // [kg/s]
+  bool contact = false;                 // any foot loaded
+  double height = 0;                    // lowest foot above ground [m]
+};
+
 // Landing record kept by the plant.
 struct ContactRecord {
   bool airborne_once = false;            // left the ground at least once
@@ -204,6 +218,10 @@ class Plant {
   const IntegratorStats& integrator_stats() const;
   // Mass properties of the real vehicle now (CG offset included).
   MassProperties mass_properties() const;
+  // The right-hand side's forces and moments at the plant state `x` (px
+  // layout) with this wind, engine switch and the ground in force now; the
+  // mass properties those of x's fuel (CG offset included).
+  PlantForces forces_at(const VecX& x, const Vec3& wind_ned_m_s, bool engine_on) const;
 
   struct Impl;
 

@@ -67,6 +67,7 @@ struct QpInfo {
   double objective = 0.0;                     // 0.5 x'Px + q'x
   double mu = 0.0;                            // final mean complementarity (scaled problem)
   bool warm_started = false;                  // solved from the solve_warm guess (no fresh-start fallback)
+  int kkt_failed_pivot = -1;                  // KKT row whose pivot was zero/non-finite at the last factorisation (-1: none)
 };
 
 // Primal-dual solution of the last solve (unscaled).

@@ -9,6 +9,7 @@
 #include <cmath>
 
 #include "vtvl/quaternion.hpp"
+#include "vtvl/throttle_map.hpp"
 
 namespace vtvl::nmpc {
 
@@ -116,10 +117,8 @@ void Prediction::stage_jacobian(const State& x, const Input& u, const Mat3& J_in
 
   // Throttle: sigma(xi) (eq. 5) and thrust per engine (eq. 6).
   const double xi = x(ix::throttle);
-  const double den = std::exp(c.ke) - 1.0;
-  const double ex = std::exp(c.ke * xi);
-  const double sigma = (ex - 1.0) / den;
-  const double dsigma = c.ke * ex / den;
+  const double sigma = effective_throttle(c.ke, xi);
+  const double dsigma = effective_throttle_slope(c.ke, xi);
   const double T = sigma * c.thrust_max_each_N, dT = dsigma * c.thrust_max_each_N;
 
   // Sum over the engines of the thrust direction and its moment arm, with

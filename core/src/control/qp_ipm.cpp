@@ -20,7 +20,7 @@ bool all_finite(const std::vector<double>& v) {
 }
 }  // namespace
 
-void Ipm::setup(const QpData* d, KktMatrix* K, KktBackend* backend, const QpSettings* settings) {
+void Ipm::setup(const QpData* d, KktMatrix* K, KktFactorisation* backend, const QpSettings* settings) {
   d_ = d;
   K_ = K;
   kkt_ = backend;
@@ -83,7 +83,8 @@ void Ipm::fill_kkt(bool initial) {
 bool Ipm::factor(bool initial) {
   for (;;) {
     fill_kkt(initial);
-    if (kkt_->factor(*K_)) return true;
+    last_factor_ = kkt_->factor(*K_);
+    if (last_factor_.ok()) return true;
     if (rho_ >= set_->reg_max && delta_ >= set_->reg_max) return false;
     rho_ = std::min(set_->reg_max, rho_ * 10.0);
     delta_ = std::min(set_->reg_max, delta_ * 10.0);
@@ -429,6 +430,7 @@ QpStatus Ipm::run(QpInfo& info, QpSolution& sol, const double* x0, const double*
     initial_point();
   }
   info = QpInfo{};
+  last_factor_ = KktFactorStatus{};
   QpStatus status = QpStatus::max_iter;
   int it = 0;
   for (;; ++it) {
@@ -514,6 +516,7 @@ QpStatus Ipm::run(QpInfo& info, QpSolution& sol, const double* x0, const double*
   }
   info.iterations = it;
   info.status = status;
+  info.kkt_failed_pivot = last_factor_.failed_pivot;
   unscale(sol);
   if (status == QpStatus::primal_infeasible) {
     double nrm = 0.0;

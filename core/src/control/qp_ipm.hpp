@@ -19,7 +19,7 @@ namespace vtvl::qp {
 class Ipm {
  public:
   // Allocates the workspace for the sizes of d; keeps the pointers.
-  void setup(const QpData* d, KktMatrix* K, KktBackend* backend, const QpSettings* settings);
+  void setup(const QpData* d, KktMatrix* K, KktFactorisation* backend, const QpSettings* settings);
   // Solves from a fresh starting point, or warm from the unscaled guess
   // (x0, y0) pushed theta into the interior, and writes the unscaled
   // solution. max_iter > 0 overrides the settings' iteration cap.
@@ -43,7 +43,8 @@ class Ipm {
 
   const QpData* d_ = nullptr;
   KktMatrix* K_ = nullptr;
-  KktBackend* kkt_ = nullptr;
+  KktFactorisation* kkt_ = nullptr;
+  KktFactorStatus last_factor_;  // of the last factorisation (its failing pivot, if any)
   const QpSettings* set_ = nullptr;
   int n_ = 0;                 // variables
   int m_ = 0;                 // rows

@@ -31,20 +31,28 @@ struct KktMatrix {
   void multiply(const double* x, double* y) const;
 };
 
-// A factorisation of K. setup() may allocate; factor() and solve() must not.
-class KktBackend {
+// Outcome of a numeric factorisation: which pivot broke it down, if one did.
+struct KktFactorStatus {
+  int failed_pivot = -1;      // row/column of K (unpermuted) whose pivot was zero or non-finite; -1: none
+  double pivot_value = 0.0;   // that pivot's value (0 or non-finite)
+  bool ok() const { return failed_pivot < 0; }
+};
+
+// A factorisation of K (the implementation chosen by QpSettings::kkt_backend).
+// setup() may allocate; factor() and solve() must not.
+class KktFactorisation {
  public:
-  virtual ~KktBackend() = default;
+  virtual ~KktFactorisation() = default;
   // Analyses the pattern (ordering, symbolic factorisation).
   virtual void setup(const KktMatrix& K) = 0;
-  // Numeric factorisation of K's current values; false on a zero or
+  // Numeric factorisation of K's current values; reports the first zero or
   // non-finite pivot (the caller then raises the regularisation).
-  virtual bool factor(const KktMatrix& K) = 0;
+  virtual KktFactorStatus factor(const KktMatrix& K) = 0;
   // Overwrites b (size dim) with K^{-1} b using the last factorisation.
   virtual void solve(double* b) = 0;
 };
 
-std::unique_ptr<KktBackend> make_sparse_ldl_backend();
-std::unique_ptr<KktBackend> make_dense_backend();
+std::unique_ptr<KktFactorisation> make_sparse_ldl_factorisation();
+std::unique_ptr<KktFactorisation> make_dense_factorisation();
 
 }  // namespace vtvl::qp

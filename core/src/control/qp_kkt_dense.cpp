@@ -9,7 +9,7 @@ namespace vtvl::qp {
 
 namespace {
 
-class DenseBackend final : public KktBackend {
+class DenseLu final : public KktFactorisation {
  public:
   void setup(const KktMatrix& K) override {
     dim_ = K.dim;
@@ -19,16 +19,16 @@ class DenseBackend final : public KktBackend {
     sol_.setZero(dim_);
   }
 
-  bool factor(const KktMatrix& K) override {
-    if (dim_ == 0) return true;
+  KktFactorStatus factor(const KktMatrix& K) override {
+    if (dim_ == 0) return {};
     mat_.setZero();
     for (int j = 0; j < dim_; ++j)
       for (int k = K.colptr[j]; k < K.colptr[j + 1]; ++k) mat_(K.rowind[k], j) = K.val[k];
     lu_.compute(mat_);
     const Eigen::MatrixXd& f = lu_.matrixLU();
     for (int k = 0; k < dim_; ++k)
-      if (!std::isfinite(f(k, k)) || f(k, k) == 0.0) return false;
-    return true;
+      if (!std::isfinite(f(k, k)) || f(k, k) == 0.0) return {k, f(k, k)};  // column k of K (LU pivots rows only)
+    return {};
   }
 
   void solve(double* b) override {
@@ -47,6 +47,6 @@ class DenseBackend final : public KktBackend {
 
 }  // namespace
 
-std::unique_ptr<KktBackend> make_dense_backend() { return std::make_unique<DenseBackend>(); }
+std::unique_ptr<KktFactorisation> make_dense_factorisation() { return std::make_unique<DenseLu>(); }
 
 }  // namespace vtvl::qp

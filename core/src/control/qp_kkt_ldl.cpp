@@ -15,7 +15,7 @@ namespace vtvl::qp {
 
 namespace {
 
-class SparseLdlBackend final : public KktBackend {
+class SparseLdl final : public KktFactorisation {
  public:
   void setup(const KktMatrix& K) override {
     dim_ = K.dim;
@@ -40,19 +40,20 @@ class SparseLdlBackend final : public KktBackend {
     lx_.assign(std::max(lp_[dim_], 1), 0.0);
   }
 
-  bool factor(const KktMatrix& K) override {
-    if (dim_ == 0) return true;
+  KktFactorStatus factor(const KktMatrix& K) override {
+    if (dim_ == 0) return {};
     const int rank = ldl_numeric(dim_, ap_, ai_, const_cast<double*>(K.val.data()), lp_.data(), parent_.data(),
                                  lnz_.data(), li_.data(), lx_.data(), d_.data(), y_.data(), pattern_.data(),
                                  flag_.data(), perm_.data(), pinv_.data());
-    if (rank != dim_) return false;
+    // ldl_numeric stops at the first zero pivot (in the AMD order) and returns its position.
+    if (rank != dim_) return {perm_[rank], d_[rank]};
     // The regularised matrix is quasi-definite, so any pivot order is stable
     // in exact arithmetic. A wrong-sign pivot from round-off is accepted
     // (rejecting it and raising the regularisation stalls the method on
     // degenerate LPs, e.g. QSHARE1B); zero or non-finite pivots are not.
     for (int k = 0; k < dim_; ++k)
-      if (!std::isfinite(d_[k]) || d_[k] == 0.0) return false;
-    return true;
+      if (!std::isfinite(d_[k]) || d_[k] == 0.0) return {perm_[k], d_[k]};
+    return {};
   }
 
   void solve(double* b) override {
@@ -74,6 +75,6 @@ class SparseLdlBackend final : public KktBackend {
 
 }  // namespace
 
-std::unique_ptr<KktBackend> make_sparse_ldl_backend() { return std::make_unique<SparseLdlBackend>(); }
+std::unique_ptr<KktFactorisation> make_sparse_ldl_factorisation() { return std::make_unique<SparseLdl>(); }
 
 }  // namespace vtvl::qp

@@ -14,7 +14,7 @@ struct QpSolver::Impl {
   QpSettings settings;                      // settings given to setup()
   qp::QpData data;                          // pattern, raw and scaled values
   qp::KktMatrix kkt;                        // KKT pattern and values
-  std::unique_ptr<qp::KktBackend> backend;  // factorisation
+  std::unique_ptr<qp::KktFactorisation> backend;  // factorisation
   qp::Ipm ipm;                              // interior-point method workspace
   QpSolution solution;                      // last solution (unscaled)
   QpInfo info;                              // last statistics
@@ -36,7 +36,7 @@ void QpSolver::setup(const CscView& P, const double* q, const CscView& A, const 
     throw InputError("", "qp", "non-finite matrix/cost value or l > u");
   s.data.scale(settings.scaling_iter);
   s.kkt.setup(s.data);
-  s.backend = settings.kkt_backend == KktBackend::dense ? qp::make_dense_backend() : qp::make_sparse_ldl_backend();
+  s.backend = settings.kkt_backend == KktBackend::dense ? qp::make_dense_factorisation() : qp::make_sparse_ldl_factorisation();
   s.backend->setup(s.kkt);
   s.ipm.setup(&s.data, &s.kkt, s.backend.get(), &s.settings);
   s.solution.x.setZero(s.data.n);

@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "estimation/ekf_math.hpp"
+#include "vtvl/throttle_map.hpp"
 
 namespace vtvl::ekf_detail {
 
@@ -39,14 +40,9 @@ void ActuatorModel::discretise(int i, double h, Mat4& Phi, Vec4& Gamma) const {
   Gamma = E.topRightCorner<4, 1>();
 }
 
-double ActuatorModel::sigma(double xi) const {
-  return std::max(0.0, (std::exp(p_.ke * xi) - 1.0) / (std::exp(p_.ke) - 1.0));
-}
+double ActuatorModel::sigma(double xi) const { return effective_throttle(p_.ke, xi); }
 
-double ActuatorModel::sigma_slope(double xi) const {
-  if ((std::exp(p_.ke * xi) - 1.0) < 0) return 0.0;
-  return p_.ke * std::exp(p_.ke * xi) / (std::exp(p_.ke) - 1.0);
-}
+double ActuatorModel::sigma_slope(double xi) const { return effective_throttle_slope(p_.ke, xi); }
 
 void ActuatorModel::propagate(ActuatorState& s, double dt, const Input& u_raw) const {
   if (!(dt > 0)) return;

@@ -73,11 +73,9 @@ Wrench VehicleModel::wrench(const State& x, const MassProperties& mp, const Envi
   return w;
 }
 
-double VehicleModel::effective_throttle(double xi) const { return detail::effective_throttle<double>(c_, xi); }
+double VehicleModel::effective_throttle(double xi) const { return vtvl::effective_throttle<double>(c_.ke, xi); }
 
-double VehicleModel::throttle_state_for(double sigma) const {
-  return std::log1p(sigma * (std::exp(c_.ke) - 1.0)) / c_.ke;
-}
+double VehicleModel::throttle_state_for(double sigma) const { return vtvl::throttle_state_for(c_.ke, sigma); }
 
 double VehicleModel::thrust_each_N(const State& x) const {
   return effective_throttle(x(ix::throttle)) * c_.thrust_max_each_N;
@@ -93,7 +91,7 @@ HoverTrim VehicleModel::hover_trim(double mass_kg) const {
   h.thrust_total_N = mass_kg * c_.gravity_m_s2;
   h.throttle_ratio = h.thrust_total_N / (c_.thrust_max_each_N * static_cast<double>(c_.engines.size()));
   h.feasible = h.throttle_ratio <= 1.0;
-  h.throttle_state = throttle_state_for(std::min(h.throttle_ratio, 1.0));
+  h.throttle_state = throttle_state_for(h.throttle_ratio);  // full throttle when too heavy to hover
   return h;
 }
 

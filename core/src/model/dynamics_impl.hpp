@@ -4,6 +4,7 @@
 
 #include "vtvl/model.hpp"
 #include "vtvl/quaternion.hpp"
+#include "vtvl/throttle_map.hpp"
 
 namespace vtvl::detail {
 
@@ -40,17 +41,11 @@ V3<S> thrust_direction(const Mat3& install, const S& dx, const S& dy, const S& d
   return d;
 }
 
-// sigma(xi) of eq. 5.
-template <class S>
-S effective_throttle(const ModelConstants& c, const S& xi) {
-  return (exp(S(c.ke) * xi) - S(1)) / S(std::exp(c.ke) - 1.0);
-}
-
 // Forces and moments about the CG in body axes (eqs. 7-8, drag).
 template <class S>
 void wrench(const ModelConstants& c, const MassProperties& mp, const StateT<S>& x, const M3<S>& R,
             const Environment& env, V3<S>& F, V3<S>& M) {
-  const S sigma = effective_throttle<S>(c, x(ix::throttle));
+  const S sigma = vtvl::effective_throttle<S>(c.ke, x(ix::throttle));
   const S thrust = sigma * S(c.thrust_max_each_N);  // eq. 6, per engine
   F.setZero();
   M.setZero();
@@ -100,7 +95,7 @@ void rhs(const ModelConstants& c, const MassProperties& mp, const Mat3& J_inv, c
     dx(ix::gimbal + i) = x(ix::gimbal_rate + i);
     dx(ix::gimbal_rate + i) = wn * wn * (u(iu::gimbal + i) - x(ix::gimbal + i)) - S(2) * z * wn * x(ix::gimbal_rate + i);
   }
-  const S sigma = effective_throttle<S>(c, x(ix::throttle));                     // eq. 4
+  const S sigma = vtvl::effective_throttle<S>(c.ke, x(ix::throttle));                     // eq. 4
   dx(ix::throttle) = x(ix::throttle_rate);
   dx(ix::throttle_rate) = S(c.kc) * (u(iu::throttle) - sigma) - S(c.kc) * x(ix::throttle_rate);
 }

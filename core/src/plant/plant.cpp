@@ -2,20 +2,23 @@
 // ground contact. See vtvl/plant.hpp for the model.
 #include "vtvl/plant.hpp"
 
+#include "plant/plant_parts.hpp"
+
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 #include "vtvl/atmosphere.hpp"
 #include "vtvl/errors.hpp"
 #include "vtvl/quaternion.hpp"
 #include "vtvl/seeds.hpp"
+#include "vtvl/throttle_map.hpp"
 
 namespace vtvl {
 
 namespace {
 
 constexpr double kBiasCorrelationTime_s = 100.0;  // Gauss-Markov bias wander (assumed)
-constexpr double kFastMotorTau_s = 1e-3;          // motor time constant when only its rate limit is on
 constexpr double kLiftoffClearance_m = 0.02;      // feet clear of both surfaces: airborne [m]
 
 }  // namespace
@@ -30,9 +33,8 @@ struct Plant::Impl {
   Vec3 site_ecef;
   Vec3 earth_rate_ned;
   Vec3 earth_rate_ecef;
-  std::vector<Vec3> feet_body;       // landing gear feet (vehicle file)
-  double k_foot = 0, c_foot = 0;     // per foot [N/m], [N s/m]
-  double mu = 0.6, slip = 0.01;      // friction coefficient, regularisation speed [m/s]
+  plant_parts::Feet feet;            // landing gear feet (vehicle file)
+  plant_parts::EcefFrame ecef;       // the site and the Earth's rate, for the translational motion
   double feet_station_m = 0;         // mean body-x station of the feet [m]
   double tip_edge_m = 0;             // distance from the CG line to the nearest polygon edge [m]
   bool engine_on = true;             // engine switch held over the step
@@ -87,17 +89,7 @@ struct Plant::Impl {
 
 namespace {
 
-struct Forces {
-  std::array<double, kMaxFeet> foot_normal_N{};  // normal force per foot [N]
-  Vec3 force_body = Vec3::Zero();       // thrust + drag, body [N]
-  Vec3 moment_body = Vec3::Zero();      // about the true CG, body [N m]
-  Vec3 contact_ned = Vec3::Zero();      // ground reaction, NED [N]
-  Vec3 contact_moment_body = Vec3::Zero();
-  double thrust_each = 0;               // [N]
-  double fuel_flow = 0;                 // [kg/s]
-  bool contact = false;
-  double height = 0;                    // feet height above ground [m]
-};
+using Forces = PlantForces;
 
 }  // namespace
 
@@ -120,9 +112,18 @@ static Vec3 servo_reaction_torque(const Plant::Impl& m, const PlantConfig& cfg, 
   return -h_dot - w_i.cross(h);
 }
 
-// The right-hand side. `u` is the held command; `turb_ned` the held turbulence.
+// The right-hand side: the parts of plant/plant_parts.hpp composed. The
+// held command is m.u_held (the throttle through its transport delay).
+// What forces_at gives in place of the plant's own: mass properties, wind, engine switch.
+struct RhsOverrides {
+  const MassProperties* mp = nullptr;
+  const Vec3* wind = nullptr;
+  const bool* engine_on = nullptr;
+};
+
 static void plant_rhs(const Plant::Impl& m, const PlantConfig& cfg, double ground_down, double t, const VecX& x,
-                      VecX& dx, Forces* out_forces, Vec3* out_wind) {
+                      VecX& dx, Forces* out_forces, Vec3* out_wind, const RhsOverrides& ov = {}) {
+  namespace pp = plant_parts;
   const Vec4 q = x.segment<4>(px::q).normalized();
   const Mat3 R = quat_to_rotation<double>(q);  // body -> site NED
   const Vec3 w_i = x.segment<3>(px::omega_i);
@@ -133,149 +134,45 @@ static void plant_rhs(const Plant::Impl& m, const PlantConfig& cfg, double groun
   const Vec3 v_ned = m.R_ecef_to_ned * v_ecef;
   const double fuel = x(px::fuel);
   const VehicleParams& veh = m.vehicle;
-
-  const MassProperties& mp = m.mp_tick;
+  const MassProperties& mp = ov.mp ? *ov.mp : m.mp_tick;
+  const bool engine_on = ov.engine_on ? *ov.engine_on : m.engine_on;
 
   dx.setZero();
-  // Command filter (section 4: first order at the cutoff) on the clamped commands.
-  const double tau_f = 1.0 / (2 * kPi * cfg.command_filter_cutoff_hz);
-  Input u_in;
-  for (int i = 0; i < 3; ++i)
-    u_in(i) = std::clamp(m.u_held(i), -veh.motor_travel_limits_rad(i), veh.motor_travel_limits_rad(i));
-  // A running engine does not go below idle; a cut one takes no throttle.
-  u_in(3) = m.engine_on ? std::clamp(m.delayed_throttle(t, cfg.throttle_delay_s), veh.idle_throttle, 1.0) : 0.0;
-  for (int i = 0; i < 4; ++i) dx(px::cmd + i) = (u_in(i) - x(px::cmd + i)) / tau_f;
-
-  Vec3 gimbal_acc;
-  for (int i = 0; i < 3; ++i) {
-    // Servo motor: first-order lag and/or rate limit; without either it is the command.
-    double dm;
-    if (cfg.motor_lag || cfg.motor_rate_limit) {
-      const double tau = cfg.motor_lag ? cfg.motor_time_constant_s : kFastMotorTau_s;
-      dm = (x(px::cmd + i) - x(px::motor + i)) / std::max(tau, 1e-6);
-      if (cfg.motor_rate_limit) dm = std::clamp(dm, -cfg.motor_rate_limit_rad_s, cfg.motor_rate_limit_rad_s);
-    } else {
-      dm = dx(px::cmd + i);
-    }
-    dx(px::motor + i) = dm;
-    // Backlash (play operator): the gimbal side moves only while the motor pushes on a flank.
-    double dplay = dm;
-    if (cfg.backlash) {
-      const double gap = x(px::motor + i) - x(px::play + i);
-      const double hw = cfg.backlash_half_width_rad(i);
-      const bool pushing = (gap >= hw && dm > 0) || (gap <= -hw && dm < 0);
-      dplay = pushing ? dm : 0.0;
-    }
-    dx(px::play + i) = dplay;
-    // Eq. 10: spring-damper from the gimbal side of the play to the gimbal inertia.
-    const double wn = 2 * kPi * cfg.servo[i].natural_freq_hz, z = cfg.servo[i].damping_ratio;
-    const double acc = wn * wn * (x(px::play + i) - x(px::gimbal + i)) - 2 * z * wn * x(px::gimbal_rate + i);
-    gimbal_acc(i) = acc;
-    dx(px::gimbal + i) = x(px::gimbal_rate + i);
-    dx(px::gimbal_rate + i) = acc;
-    // Mount compliance: the thrust axis follows the gimbal through a flex.
-    if (cfg.compliance) {
-      const double wc = 2 * kPi * cfg.compliance_params.natural_freq_hz, zc = cfg.compliance_params.damping_ratio;
-      dx(px::flex + i) = x(px::flex_rate + i);
-      dx(px::flex_rate + i) = wc * wc * (x(px::gimbal + i) - x(px::flex + i)) - 2 * zc * wc * x(px::flex_rate + i);
-    } else {
-      dx(px::flex + i) = x(px::gimbal_rate + i);
-      dx(px::flex_rate + i) = acc;
-    }
-  }
-  const Vec3 axis_angle = cfg.compliance ? Vec3(x.segment<3>(px::flex)) : Vec3(x.segment<3>(px::gimbal));
-
-  // Throttle (eqs. 4-5) with the plant's constants, thrust (eq. 6) with scale
-  // and ground effect.
-  const double ke = cfg.throttle_ke, kc = cfg.throttle_kc;
-  const double xi = x(px::throttle);
-  const double sigma = std::max(0.0, (std::exp(ke * xi) - 1.0) / (std::exp(ke) - 1.0));
-  if (m.engine_on) {
-    dx(px::throttle) = x(px::throttle_rate);
-    dx(px::throttle_rate) = kc * (x(px::cmd + 3) - sigma) - kc * x(px::throttle_rate);
-  } else {  // spool-down after the cut: first order to zero
-    const double tau = veh.spool_down_time_constant_s;
-    dx(px::throttle) = -xi / tau;
-    dx(px::throttle_rate) = -x(px::throttle_rate) / tau;
-  }
-
-  // Feet and height above ground.
-  double height = 1e9;
-  for (const Vec3& f : m.feet_body) {
-    const Vec3 pf = p_ned + R * (f - mp.cg_body_m);
-    height = std::min(height, ground_down - pf(2));
-  }
-  double thrust = fuel > 0 ? sigma * veh.thrust_max_each_N * cfg.thrust_scale : 0.0;
-  if (cfg.ground_effect_gain > 0)
-    thrust *= 1.0 + cfg.ground_effect_gain * std::exp(-std::max(0.0, height) / cfg.ground_effect_height_m);
+  const Input u_in = pp::actuator_input(veh, m.u_held, m.delayed_throttle(t, cfg.throttle_delay_s), engine_on);
+  const Vec3 gimbal_acc = pp::actuator_derivatives(cfg, u_in, x, dx);
+  const double sigma = pp::throttle_derivatives(cfg, veh.spool_down_time_constant_s, engine_on, x, dx);
 
   Forces fr;
-  fr.thrust_each = thrust;
-  fr.height = height;
-  const Mat3 R_gimbal = m.R_misalignment * rot_z(axis_angle(2)) * rot_y(axis_angle(1));
-  const Vec3 local(std::cos(axis_angle(0)), 0, -std::sin(axis_angle(0)));  // R_y(dx) e_x
-  for (size_t k = 0; k < m.engines.size(); ++k) {
-    const EngineGeometry& e = m.engines[k];
-    const Vec3 dir = R_gimbal * (e.install * local);
-    const Vec3 f = thrust * dir;
-    fr.force_body += f;
-    fr.moment_body += (e.position_body_m - mp.cg_body_m).cross(f);
-  }
+  fr.height = pp::feet_height(m.feet, p_ned, R, mp.cg_body_m, ground_down);
+  const pp::Propulsion prop = pp::propulsion(cfg, veh, m.engines, m.R_misalignment, sigma, fuel, engine_on,
+                                             fr.height, pp::thrust_axis_angles(cfg, x), mp.cg_body_m);
+  fr.thrust_each = prop.thrust_each;
+  fr.fuel_flow = prop.fuel_flow;
+  fr.moment_body = prop.moment_body;
   if (cfg.servo_reaction_torque) fr.moment_body += servo_reaction_torque(m, cfg, x, gimbal_acc, w_i);
-  fr.fuel_flow = fuel > 0 && m.engine_on
-                     ? static_cast<double>(m.engines.size()) * (veh.fuel_idle_kg_s + veh.fuel_per_thrust_kg_per_N_s * thrust)
-                     : 0.0;
 
   // Wind and drag (air-relative velocity, centre of pressure).
   Vec3 wind = Vec3::Zero();
-  if (m.wind_on) {
-    const double h_cg = std::max(0.0, ground_down - p_ned(2));
-    wind = m.wind.evaluate(t, h_cg).wind_ned_m_s;
-  }
+  if (ov.wind) wind = *ov.wind;
+  else if (m.wind_on) wind = m.wind.evaluate(t, std::max(0.0, ground_down - p_ned(2))).wind_ned_m_s;
   if (out_wind) *out_wind = wind;
-  const Vec3 v_air_body = R.transpose() * (v_ned - wind);
-  // Quadratic drag with per-axis areas: F_i = -1/2 rho CdA_i |v_a| v_a,i.
-  const Vec3 drag = (-0.5 * m.air_density * v_air_body.norm()) * cfg.cda_body_m2.cwiseProduct(v_air_body);
-  fr.force_body += drag;
-  fr.moment_body += (veh.center_of_pressure_body_m - mp.cg_body_m).cross(drag);
+  const pp::BodyDrag drag = pp::body_drag(m.air_density, cfg.cda_body_m2, R.transpose() * (v_ned - wind),
+                                          veh.center_of_pressure_body_m - mp.cg_body_m);
+  fr.force_body = prop.force_body + drag.force_body;
+  fr.moment_body += drag.moment_body;
 
-  // Ground contact: spring-damper feet with regularised Coulomb friction.
   if (cfg.ground) {
-    for (size_t k = 0; k < m.feet_body.size(); ++k) {
-      const Vec3 r = m.feet_body[k] - mp.cg_body_m;
-      const Vec3 pf = p_ned + R * r;
-      const double pen = pf(2) - ground_down;
-      if (pen <= 0) continue;
-      const Vec3 vf = v_ned + R * w_rel.cross(r);
-      const double fn = std::max(0.0, m.k_foot * pen + m.c_foot * vf(2));
-      if (fn <= 0) continue;
-      fr.contact = true;
-      fr.foot_normal_N[k] = fn;
-      const Vec2 vt(vf(0), vf(1));
-      const Vec2 ft = -m.mu * fn * vt / std::sqrt(vt.squaredNorm() + m.slip * m.slip);
-      const Vec3 F(ft(0), ft(1), -fn);
-      fr.contact_ned += F;
-      fr.contact_moment_body += r.cross(R.transpose() * F);
-    }
+    const pp::Contact c = pp::ground_contact(m.feet, p_ned, v_ned, R, w_rel, mp.cg_body_m, ground_down);
+    fr.foot_normal_N = c.foot_normal_N;
+    fr.contact = c.contact;
+    fr.contact_ned = c.force_ned;
+    fr.contact_moment_body = c.moment_body;
   }
   fr.moment_body += fr.contact_moment_body;
 
   // Translation in the rotating ECEF frame.
-  const Vec3 force_ned = R * fr.force_body + fr.contact_ned;
-  Vec3 acc_ecef;
-  if (!cfg.gravity) {
-    acc_ecef = Vec3::Zero();
-  } else if (cfg.flat_earth) {
-    acc_ecef = m.R_ned_to_ecef * Vec3(0, 0, m.flat_g);
-  } else {
-    const Vec3 r_ecef = m.site_ecef + dr;
-    acc_ecef = cfg.j2 ? gravity_ecef(r_ecef) : Vec3(-wgs84::kGm_m3_s2 * r_ecef / std::pow(r_ecef.norm(), 3) + centrifugal_ecef(r_ecef));
-    if (cfg.earth_rotation) acc_ecef -= 2.0 * m.earth_rate_ecef.cross(v_ecef);
-    else acc_ecef -= centrifugal_ecef(r_ecef);
-  }
-  acc_ecef += m.R_ned_to_ecef * force_ned / mp.mass_kg;
   dx.segment<3>(px::dr) = v_ecef;
-  dx.segment<3>(px::v) = acc_ecef;
+  dx.segment<3>(px::v) = pp::ecef_acceleration(cfg, m.ecef, dr, v_ecef, R * fr.force_body + fr.contact_ned, mp.mass_kg);
 
   // Rotation: Euler's equation for the inertial rate; attitude relative to the site NED.
   const Mat3& J = mp.inertia_kgm2;
@@ -304,20 +201,16 @@ Plant::Plant(const VehicleParams& vehicle, const ScenarioParams& scenario, const
   m.R_misalignment = rot_z(config.thrust_misalignment_rad(1)) * rot_y(config.thrust_misalignment_rad(0));
   m.gimbal_frame_inertia = vtvl::gimbal_frame_inertia(vehicle);
   const LandingGear& gear = vehicle.landing_gear;
-  m.feet_body = gear.feet_body_m;
-  m.k_foot = gear.stiffness_N_m;
-  m.c_foot = gear.damping_N_s_m;
-  m.mu = gear.friction_coefficient;
-  m.slip = gear.friction_slip_speed_m_s;
+  m.feet = plant_parts::feet_of(gear);
   m.feet_station_m = 0;
-  for (const Vec3& f : m.feet_body) m.feet_station_m += f(0) / static_cast<double>(m.feet_body.size());
+  for (const Vec3& f : m.feet.body_m) m.feet_station_m += f(0) / static_cast<double>(m.feet.body_m.size());
   {
     // Support polygon in the body y-z plane: the feet ordered by angle; the
     // CG line's distance to its nearest edge (negative: outside the polygon).
     const MassProperties mp0 = m.model.mass_properties(vehicle.fuel_initial_kg);
     const Vec2 c(mp0.cg_body_m(1) + config.cg_offset_m(1), mp0.cg_body_m(2) + config.cg_offset_m(2));
     std::vector<Vec2> f;
-    for (const Vec3& p : m.feet_body) f.emplace_back(p(1), p(2));
+    for (const Vec3& p : m.feet.body_m) f.emplace_back(p(1), p(2));
     std::sort(f.begin(), f.end(), [](const Vec2& a, const Vec2& b) { return std::atan2(a(1), a(0)) < std::atan2(b(1), b(0)); });
     double d = 1e9;
     for (size_t k = 0; k < f.size(); ++k) {
@@ -330,6 +223,7 @@ Plant::Plant(const VehicleParams& vehicle, const ScenarioParams& scenario, const
   m.altimeter_zero_m = vehicle.sensors.altimeter_position_body_m(0) - m.feet_station_m;
   m.air_density = isa_density_kg_m3(vehicle.site.altitude_m);
   m.flat_g = config.flat_earth_gravity_m_s2 > 0 ? config.flat_earth_gravity_m_s2 : gravity_ecef(m.site_ecef).norm();
+  m.ecef = plant_parts::EcefFrame{m.site_ecef, m.R_ned_to_ecef, m.earth_rate_ecef, m.flat_g};
   m.wind_on = config.wind && scenario.wind.enabled;
   m.dt_imu = 1.0 / vehicle.sensors.imu_rate_hz;
   m.dt_att = 1.0 / vehicle.sensors.attitude_rate_hz;
@@ -369,7 +263,7 @@ void Plant::reset(std::uint64_t seed) {
   mp.cg_body_m += cfg_.cg_offset_m;
   // The ground lies under the lowest foot at the initial state.
   double low = -1e9;
-  for (const Vec3& f : m.feet_body) low = std::max(low, (is.position_ned_m + R * (f - mp.cg_body_m))(2));
+  for (const Vec3& f : m.feet.body_m) low = std::max(low, (is.position_ned_m + R * (f - mp.cg_body_m))(2));
   ground_down_m_ = low;
   takeoff_ground_down_m_ = low;
   landing_surface_active_ = false;
@@ -381,8 +275,8 @@ void Plant::reset(std::uint64_t seed) {
   const double weight = mp.mass_kg * m.flat_g;
   const double sigma_trim = weight / (m.engines.size() * m.vehicle.thrust_max_each_N * cfg_.thrust_scale);
   const double sigma0 = is.throttle_hover_trim ? std::min(1.0, sigma_trim)
-                                               : (std::exp(cfg_.throttle_ke * is.throttle_state) - 1) / (std::exp(cfg_.throttle_ke) - 1);
-  x_(px::throttle) = std::log1p(sigma0 * (std::exp(cfg_.throttle_ke) - 1.0)) / cfg_.throttle_ke;
+                                               : effective_throttle(cfg_.throttle_ke, is.throttle_state);
+  x_(px::throttle) = throttle_state_for(cfg_.throttle_ke, sigma0);
   x_(px::cmd + 3) = sigma0;
   m.u_held = Input::Zero();
   m.u_held.head<3>() = is.gimbal_rad;
@@ -416,7 +310,7 @@ void Plant::reset(std::uint64_t seed) {
     VecX dx(px::n);
     Forces fr;
     plant_rhs(m, cfg_, ground_down_m_, 0.0, x_, dx, &fr, nullptr);
-    for (size_t k = 0; k < m.feet_body.size(); ++k) {
+    for (size_t k = 0; k < m.feet.body_m.size(); ++k) {
       m.leg_switch[k] = fr.foot_normal_N[k] > m.vehicle.sensors.leg_switch_force_threshold_N;
       m.leg_pending[k] = -1;
     }
@@ -426,6 +320,16 @@ void Plant::reset(std::uint64_t seed) {
 double Plant::tip_angle_rad() const {
   const MassProperties& mp = impl_->mp_tick;
   return std::atan2(impl_->tip_edge_m, mp.cg_body_m(0) - impl_->feet_station_m);
+}
+
+PlantForces Plant::forces_at(const VecX& x, const Vec3& wind_ned_m_s, bool engine_on) const {
+  if (x.size() != px::n) throw std::invalid_argument("Plant::forces_at: the state needs px::n entries");
+  MassProperties mp = impl_->model.mass_properties(x(px::fuel));
+  mp.cg_body_m += cfg_.cg_offset_m;
+  VecX dx(px::n);
+  Forces fr;
+  plant_rhs(*impl_, cfg_, ground_down_m_, t_, x, dx, &fr, nullptr, RhsOverrides{&mp, &wind_ned_m_s, &engine_on});
+  return fr;
 }
 
 PlantTruth Plant::truth() const {
@@ -456,7 +360,7 @@ PlantTruth Plant::truth() const {
   tr.on_ground = fr.contact;
   tr.engine_on = m.engine_on;
   tr.foot_normal_N = fr.foot_normal_N;
-  for (size_t k = 0; k < m.feet_body.size(); ++k) tr.foot_load_N += fr.foot_normal_N[k];
+  for (size_t k = 0; k < m.feet.body_m.size(); ++k) tr.foot_load_N += fr.foot_normal_N[k];
   return tr;
 }
 
@@ -622,7 +526,7 @@ IntegratorStatus Plant::step(double t_end, const PlantCommand& c, std::vector<Se
         l.t_s = t_;
         l.kind = SensorKind::leg_contact;
         int mask = 0;
-        for (size_t k = 0; k < m.feet_body.size(); ++k) {
+        for (size_t k = 0; k < m.feet.body_m.size(); ++k) {
           const bool raw = tr.foot_normal_N[k] > sp.leg_switch_force_threshold_N;
           if (raw == m.leg_switch[k]) {
             m.leg_pending[k] = -1;

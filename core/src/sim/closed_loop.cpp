@@ -13,6 +13,7 @@
 #include "vtvl/mission.hpp"
 #include "vtvl/nmpc.hpp"
 #include "vtvl/pid_ff.hpp"
+#include "vtvl/scenario_case.hpp"
 #include "control/nmpc_play.hpp"
 #include "sim/backlash_inverse.hpp"
 #include "sim/disturbance_observer.hpp"
@@ -88,8 +89,9 @@ double draw_landing_pad_height(double bound_m, std::uint64_t seed) {
   return bound_m * (2 * u - 1);
 }
 
-ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerParams& controller,
+ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerParams& controller_given,
                                  const ScenarioParams& scenario, const ClosedLoopConfig& config, std::uint64_t seed) {
+  const ControllerParams controller = controller_for_config(controller_given, config);  // vtvl/scenario_case.hpp
   if (config.controller != "nmpc" && config.controller != "pid")
     throw InputError("", "controller", "must be \"nmpc\" or \"pid\", got \"" + config.controller + "\"");
   if (config.estimator != "ekf" && config.estimator != "truth")
