@@ -31,23 +31,26 @@ def test_eq5_on_arrays_equals_the_scalar_calls():
 def _command_series():
     t = np.arange(0.0, 3.0, 0.1)
     u = np.zeros((len(t), 4))
-    u[:, 1] = np.where((t >= 0.5) & (t < 1.5), np.deg2rad(2.0), np.deg2rad(-1.0))  # through the play both ways
-    u[:, 2] = np.where(t >= 1.0, np.deg2rad(0.7), 0.0)
+    u[:, 1] = np.where((t >= 0.5) & (t < 1.5), np.deg2rad(5.0), np.deg2rad(-3.0))  # past the 2 deg play both ways
+    u[:, 2] = np.where(t >= 1.0, np.deg2rad(4.0), 0.0)
     u[:, 3] = np.where(t >= 2.0, 0.45, 0.6)
     return t, u
 
 
 def test_actuator_chain_follows_the_plants_own_integration():
+    # Tight tolerances on both: at the plant's default rtol (1e-4) the two step sequences differ (the plant's
+    # error norm covers the body too) and the play's flanks are met at instants ~1e-4 rad apart.
+    tol = {"rtol": 1e-9, "atol": 1e-11}
     t, u = _command_series()
     xi0 = 0.8
     sigma0 = _core.effective_throttle(KE, xi0)
     cmds = pd.DataFrame(np.column_stack([t, u]), columns=["time_s"] + COMMAND_COLUMNS)
     run = vtvl.run_plant(scenario=base_scenario({"throttle_state": xi0}), commands=cmds, plant="mismatch", seed=0,
                          duration_s=3.0, truth_dt_s=0.01, wind=False, sensor_noise=False, flat_earth=True,
-                         ground=False)
+                         ground=False, **tol)
     tr = run.truth
     chain = pd.DataFrame(_core.plant_actuator_chain(VEHICLE, "mismatch", t, u, tr.time_s.to_numpy(), sigma0,
-                                                    np.zeros(3)), columns=_core.plant_actuator_columns)
+                                                    np.zeros(3), tol), columns=_core.plant_actuator_columns)
     for axis in "xyz":
         np.testing.assert_allclose(chain[f"gimbal_{axis}_rad"], tr[f"gimbal_{axis}_rad"], atol=2e-6)
         np.testing.assert_allclose(chain[f"thrust_axis_{axis}_rad"], tr[f"thrust_axis_{axis}_rad"], atol=2e-6)

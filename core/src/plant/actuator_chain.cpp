@@ -34,6 +34,10 @@ std::vector<VecX> actuator_chain(const VehicleParams& veh, const PlantConfig& cf
     for (double t : t_cmd) breaks.push_back(t + delay);
   }
   breaks.insert(breaks.end(), t_out.begin(), t_out.end());
+  // The plant stops at every IMU instant (sensor samples, turbulence, the play's projection): so does this.
+  const double dt_imu = 1.0 / veh.sensors.imu_rate_hz;
+  const double t_last = t_out.empty() ? 0.0 : t_out.back();
+  for (long n = 1; static_cast<double>(n) * dt_imu < t_last + dt_imu; ++n) breaks.push_back(static_cast<double>(n) * dt_imu);
   std::sort(breaks.begin(), breaks.end());
 
   VecX x = VecX::Zero(px::n);

@@ -106,7 +106,8 @@ namespace vtvl::plant_parts {
 // ratio `sigma0`, as Plant::reset starts them; the body's motion does not act
 // on them. Integrated by Dormand-Prince with the plant's tolerances and
 // largest step (the IMU period), restarted at every command, delayed
-// throttle switch and output instant. Returns per instant of `t_out`
+// throttle switch, IMU instant (where the plant stops) and output instant.
+// Returns per instant of `t_out`
 // (non-decreasing, >= 0) the plant state vector with only the actuator
 // blocks (px::cmd .. px::throttle_rate) filled.
 std::vector<VecX> actuator_chain(const VehicleParams& veh, const PlantConfig& cfg, const std::vector<double>& t_cmd,
