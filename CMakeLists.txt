@@ -26,7 +26,8 @@ find_library(LDL_LIBRARY ldl REQUIRED)
 find_library(AMD_LIBRARY amd REQUIRED)
 find_library(SUITESPARSECONFIG_LIBRARY suitesparseconfig REQUIRED)
 
-# The source commit the core was built from: part of every evaluation key.
+# The source commit the core was built from: part of every evaluation key. Only
+# core/python/module.cpp sees it (a commit recompiles that file, not the core).
 execute_process(COMMAND git rev-parse --short=12 HEAD
   WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
   OUTPUT_VARIABLE VTVL_GIT_COMMIT OUTPUT_STRIP_TRAILING_WHITESPACE
@@ -57,7 +58,6 @@ target_include_directories(vtvl SYSTEM PUBLIC ${SUITESPARSE_INCLUDE_DIR})
 target_link_libraries(vtvl PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json
   ${LDL_LIBRARY} ${AMD_LIBRARY} ${SUITESPARSECONFIG_LIBRARY})
 target_compile_options(vtvl PRIVATE ${VTVL_WARNINGS})
-target_compile_definitions(vtvl PRIVATE VTVL_VERSION="${PROJECT_VERSION}" VTVL_GIT_COMMIT="${VTVL_GIT_COMMIT}")
 
 if(VTVL_BUILD_TESTS)
   enable_testing()
