@@ -146,14 +146,20 @@ TEST(MissionManager, DetectsLiftOffAndTouchdownFromTheSensorsWithDebounce) {
   EXPECT_EQ(m.phase(), MissionPhase::landed);
 }
 
-TEST(MissionManager, AbortsOnTheEstimatedTiltAndLandsHere) {
-  const VehicleParams v = vtvl_test::paper_vehicle();
-  MissionParams mp;
-  MissionManager m(mp, v.sensors);
-  FlightPlan plan = paper_plan();
+namespace {
+// A mission past its lift-off (feet unloaded, altimeter at 0.5 m from 0.5 s).
+MissionManager airborne_mission(const MissionParams& mp) {
+  MissionManager m(mp, vtvl_test::paper_vehicle().sensors);
   m.start(0.0);
-  std::vector<SensorSample> s = {legs(0.5, 0), alt(0.5, 0.5), legs(0.6, 0), alt(0.6, 0.5)};
-  m.on_samples(s, 0);
+  m.on_samples({legs(0.5, 0), alt(0.5, 0.5), legs(0.6, 0), alt(0.6, 0.5)}, 0);
+  return m;
+}
+}  // namespace
+
+TEST(MissionManager, AbortsOnTheEstimatedTiltAndLandsHere) {
+  MissionParams mp;
+  MissionManager m = airborne_mission(mp);
+  FlightPlan plan = paper_plan();
   ASSERT_EQ(m.phase(), MissionPhase::flight);
   State x = State::Zero();
   const double tilt = deg2rad(40);  // body x 40 deg from up
@@ -173,13 +179,9 @@ TEST(MissionManager, AbortsOnTheEstimatedTiltAndLandsHere) {
 // touchdown_stall_s is a touchdown. Still descending at the altimeter's
 // contact reading is not.
 TEST(MissionManager, DetectsAStalledDescentWithEveryLegSwitchOpen) {
-  const VehicleParams v = vtvl_test::paper_vehicle();
   MissionParams mp;
-  MissionManager m(mp, v.sensors);
+  MissionManager m = airborne_mission(mp);
   FlightPlan plan = paper_plan();
-  m.start(0.0);
-  std::vector<SensorSample> s = {legs(0.5, 0), alt(0.5, 0.5), legs(0.6, 0), alt(0.6, 0.5)};
-  m.on_samples(s, 0);
   ASSERT_EQ(m.phase(), MissionPhase::flight);
   State x = State::Zero();
   x(ix::q) = std::sqrt(0.5);
