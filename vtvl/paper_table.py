@@ -67,8 +67,11 @@ def paired_change(x: list[float], base: list[float]) -> dict:
         if n > 1 else math.nan
     ref = sum(base) / n
     rel = (lambda v: 100.0 * v / ref) if ref != 0 else (lambda v: math.nan)
+    rel_lo, rel_hi = rel(mean - half), rel(mean + half)
+    if rel_lo > rel_hi:  # a negative baseline mean turns the interval round
+        rel_lo, rel_hi = rel_hi, rel_lo
     return {"diff_mean": mean, "diff_ci95": [mean - half, mean + half],
-            "rel_pct": rel(mean), "rel_ci95_pct": [rel(mean - half), rel(mean + half)],
+            "rel_pct": rel(mean), "rel_ci95_pct": [rel_lo, rel_hi],
             "significant": n > 1 and ((mean - half > 0) or (mean + half < 0))}
 
 

@@ -205,3 +205,18 @@ def test_too_few_seeds_say_so_in_both_tables(monkeypatch):
     assert t4["rows"][0]["fuel_used_kg"]["ci95"] is None
     for md in (paper_table.markdown(t4), paper_table.flight_test_markdown(ft)):
         assert md.count(TOO_FEW_SEEDS) >= 3
+
+
+def test_relative_interval_of_a_negative_baseline_stays_ordered():
+    # fuel_excess_over_hover_kg is negative: dividing by its mean turns the interval round
+    import numpy as np
+    from scipy import stats
+    from vtvl.paper_table import paired_change
+    rng = np.random.default_rng(3)
+    base = rng.normal(-1.3e-3, 5e-5, 20)
+    x = base + rng.normal(1e-5, 2e-5, 20)
+    c = paired_change(list(x), list(base))
+    lo, hi = stats.t.interval(0.95, 19, loc=(x - base).mean(), scale=stats.sem(x - base))
+    rel = sorted([100 * lo / base.mean(), 100 * hi / base.mean()])
+    assert c["rel_ci95_pct"][0] <= c["rel_pct"] <= c["rel_ci95_pct"][1]
+    assert np.allclose(c["rel_ci95_pct"], rel, rtol=1e-6)
