@@ -18,7 +18,8 @@ deps:
 	@bash tools/install-deps.sh
 	@test -x $(PY) || python3 -m venv .venv
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q scikit-build-core nanobind
+	# numpy before the build: the stub generator imports the built extension, which imports numpy
+	$(PY) -m pip install -q scikit-build-core nanobind numpy
 	mkdir -p build && flock build/.pip.lock $(PY) -m pip install -q -e '.[dev]' --no-build-isolation
 	@touch $@
 

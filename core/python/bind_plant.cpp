@@ -327,6 +327,62 @@ void bind_plant(nb::module_& m) {
       "wind"_a = nb::none(), "engine_on"_a = nb::none(), "options"_a = nb::dict(),
       "The plant's forces and moments at each row of states (N, 38; the plant state layout) with the wind (N, 3; "
       "empty: calm) and engine switch (N; empty: on), the ground under the scenario's initial state: a dict of arrays");
+
+  m.def(
+      "plant_sensors",
+      [](const std::string& vehicle_json, const std::string& scenario_json, const std::string& plant,
+         const CArray& states_a, const std::optional<CArray>& wind_a, const std::optional<CArray>& engine_on_a,
+         const nb::dict& options) {
+        const VehicleParams v = parse_vehicle_json(vehicle_json, "<vehicle>");
+        const ScenarioParams s = parse_scenario_json(scenario_json, "<scenario>");
+        const PlantConfig cfg = config_from(v, plant, options);
+        const auto X = matrix_arg(states_a, "states", px::n);
+        const long n = X.rows();
+        const bool has_wind = wind_a.has_value();
+        const auto W = has_wind ? matrix_arg(*wind_a, "wind", 3) : Eigen::Map<const RowMatX>(nullptr, 0, 3);
+        if (has_wind && W.rows() != n) throw nb::value_error("wind must have one row per row of states");
+        const std::vector<bool> on = flags_arg(engine_on_a, "engine_on", n);
+        const int feet = static_cast<int>(v.landing_gear.feet_body_m.size());
+        RowMatX G(n, 3), A(n, 3), E(n, 3), Q(n, 4), P(n, 3), V(n, 3), L(n, feet);
+        Eigen::VectorXd LC(n), ALT(n), FLAG(n);
+        {
+          nb::gil_scoped_release release;
+          const Plant p(v, s, cfg, 0);
+          for (long k = 0; k < n; ++k) {
+            const VecX x = X.row(k).transpose();
+            const Vec3 w = has_wind ? Vec3(W.row(k).transpose()) : Vec3::Zero();
+            const PlantSensorReadings r = p.sensors_at(x, w, on.empty() || on[static_cast<size_t>(k)]);
+            G.row(k) = r.gyro_rad_s.transpose();
+            A.row(k) = r.accel_m_s2.transpose();
+            E.row(k) = r.encoder_rad.transpose();
+            Q.row(k) = r.attitude.transpose();
+            P.row(k) = r.position_m.transpose();
+            V.row(k) = r.velocity_m_s.transpose();
+            for (int j = 0; j < feet; ++j) L(k, j) = r.leg_switch_raw[static_cast<size_t>(j)] ? 1.0 : 0.0;
+            LC(k) = r.load_cell_N;
+            ALT(k) = r.altimeter_m;
+            FLAG(k) = r.altimeter_flag;
+          }
+        }
+        nb::dict d;
+        d["gyro_rad_s"] = G;
+        d["accel_m_s2"] = A;
+        d["encoder_rad"] = E;
+        d["load_cell_N"] = LC;
+        d["attitude"] = Q;
+        d["position_m"] = P;
+        d["velocity_m_s"] = V;
+        d["height_agl_m"] = ALT;
+        d["altimeter_flag"] = FLAG;
+        d["leg_switch_raw"] = L;
+        return d;
+      },
+      "vehicle_json"_a, "scenario_json"_a, "plant"_a, "states"_a,
+      "wind"_a = nb::none(), "engine_on"_a = nb::none(), "options"_a = nb::dict(),
+      "The sensors' noise-free readings at each row of states (the sensor models of the plant's samples): gyro "
+      "(with the configured fixed bias), accelerometer (specific force), encoder, load cell (thrust per engine), "
+      "attitude, position from the initial one, velocity, the altimeter's reading and flag (1 valid, -1 too close, "
+      "0 too far) and each leg switch undebounced: a dict of arrays");
 }
 
 }  // namespace vtvl_py

@@ -355,3 +355,51 @@ TEST(PlantActuators, MotorTravelClampsTheGimbalInput) {
   EXPECT_NEAR(p.truth().gimbal_rad(1), v.motor_travel_limits_rad(1), 1e-6);
   EXPECT_GT(v.motor_travel_limits_rad(1), v.command_limits_rad(1));
 }
+
+// Plant::sensors_at (the noise-free sensor models the vectorised bindings
+// evaluate over a log) against the plant's own samples, noise off: the IMU,
+// encoder and load cell at each 200 Hz sample, the altimeter at each 50 Hz
+// one, over a take-off with gimbal moves (mismatch plant: backlash,
+// compliance, servo reaction). The only difference allowed is the plant's
+// mass frozen over each 5 ms tick against x's own fuel.
+TEST(PlantSensors, SensorsAtAStateAreTheSamplesOfThatState) {
+  const VehicleParams v = vtvl_test::paper_vehicle();
+  const ScenarioParams s = calm_scenario();
+  PlantConfig c = make_plant_config(v, "mismatch");
+  c.sensor_noise = false;
+  c.gyro_bias_rad_s = Vec3(1e-3, -2e-3, 5e-4);
+  Plant p(v, s, c, 3);
+  std::vector<SensorSample> out;
+  int imu = 0, alt = 0;
+  for (int k = 0; k < 400; ++k) {
+    Input u = Input::Zero();
+    u(1) = deg2rad(4.0) * std::sin(0.02 * k);
+    u(2) = deg2rad(3.0) * std::cos(0.03 * k);
+    u(3) = 0.95;
+    out.clear();
+    p.step(0.005 * (k + 1), PlantCommand{u, true}, out);
+    const PlantSensorReadings r = p.sensors_at(p.state(), p.truth().wind_ned_m_s, true);
+    for (const SensorSample& a : out) {
+      if (std::abs(a.t_s - p.time_s()) > 1e-12) continue;
+      if (a.kind == SensorKind::imu) {
+        ++imu;
+        for (int i = 0; i < 3; ++i) {
+          EXPECT_NEAR(a.v[i], r.gyro_rad_s(i), 1e-12) << k;
+          EXPECT_NEAR(a.v[3 + i], r.accel_m_s2(i), 1e-4) << k;
+        }
+      } else if (a.kind == SensorKind::encoder) {
+        for (int i = 0; i < 3; ++i) EXPECT_EQ(a.v[i], r.encoder_rad(i));
+      } else if (a.kind == SensorKind::load_cell) {
+        EXPECT_NEAR(a.v[0], r.load_cell_N, 1e-9);
+      } else if (a.kind == SensorKind::altimeter) {
+        ++alt;
+        EXPECT_NEAR(a.v[0], r.altimeter_m, 1e-6) << k;
+        EXPECT_EQ(static_cast<int>(a.v[1]), r.altimeter_flag) << k;
+      }
+    }
+  }
+  EXPECT_GE(imu, 390);
+  EXPECT_GE(alt, 95);
+  EXPECT_GT(p.truth().position_ned_m(2), -5.0);
+  EXPECT_LT(p.truth().position_ned_m(2), -0.05);  // it flew: the altimeter left its minimum range
+}

@@ -106,3 +106,33 @@ def test_bad_shapes_name_the_argument():
         _core.plant_actuator_chain(VEHICLE, "ideal", t, u, t, 0.5, np.zeros(2))
     with pytest.raises(ValueError, match="t_cmd"):
         _core.plant_actuator_chain(VEHICLE, "ideal", t[::-1].copy(), u, t, 0.5, np.zeros(3))
+
+
+
+def test_sensors_over_a_log_equal_single_state_calls_and_read_the_state():
+    # the samples themselves against Plant::sensors_at: tests/core/test_plant_hardware.cpp
+    L = _core.plant_state_layout
+    x = _random_states(30, seed=4)
+    on = (np.arange(30) % 7 != 0).astype(float)
+    r = _core.plant_sensors(VEHICLE, SCENARIO, "mismatch", x, None, on)
+    f = _core.plant_forces(VEHICLE, SCENARIO, "mismatch", x, None, on)
+    for j in (0, 13, 29):
+        one = _core.plant_sensors(VEHICLE, SCENARIO, "mismatch", x[j:j + 1], None, on[j:j + 1])
+        for name, arr in r.items():
+            assert np.array_equal(arr[j:j + 1], one[name]), name
+    np.testing.assert_array_equal(r["gyro_rad_s"], x[:, L["omega_i"]:L["omega_i"] + 3])  # no bias configured
+    np.testing.assert_array_equal(r["encoder_rad"], x[:, L["gimbal"]:L["gimbal"] + 3])
+    np.testing.assert_array_equal(r["load_cell_N"], f["thrust_each_N"])
+    q = x[:, L["q"]:L["q"] + 4]
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    np.testing.assert_allclose(np.abs(r["attitude"]), np.abs(q), atol=1e-15)
+    # the accelerometer: thrust and drag (no ground contact this high) over a mass between dry and full
+    airborne = f["contact"] == 0
+    m = np.linalg.norm(f["force_body_N"][airborne], axis=1) / np.linalg.norm(r["accel_m_s2"][airborne], axis=1)
+    v = json.loads(VEHICLE)
+    assert airborne.sum() > 10 and (m > 1.0).all() and (m < 20.0).all()
+    np.testing.assert_allclose(np.cross(f["force_body_N"][airborne], r["accel_m_s2"][airborne]), 0, atol=1e-9)
+    assert set(np.unique(r["altimeter_flag"])) <= {-1.0, 0.0, 1.0}
+    assert r["leg_switch_raw"].shape == (30, len(v["landing_gear"]["feet_body_m"]))
+    with pytest.raises(ValueError, match="states must be an \\(N, 38\\) array"):
+        _core.plant_sensors(VEHICLE, SCENARIO, "ideal", x[:, :37])

@@ -176,6 +176,26 @@ struct PlantForces {
   double height = 0;                    // lowest foot above ground [m]
 };
 
+// The noise-free readings the plant's sensors would give at a state: the
+// IMU (gyro with the configured fixed bias, no wander; accelerometer: the
+// specific force of thrust, drag and ground reaction), the gimbal encoder,
+// the load cell (thrust per engine), attitude, position (from the initial
+// one) and velocity, the altimeter (as its sample's reading and flag) and
+// each leg switch's undebounced state (the foot's load above the threshold).
+struct PlantSensorReadings {
+  Vec3 gyro_rad_s = Vec3::Zero();
+  Vec3 accel_m_s2 = Vec3::Zero();
+  Vec3 encoder_rad = Vec3::Zero();
+  double load_cell_N = 0;
+  Vec4 attitude = Vec4(1, 0, 0, 0);
+  Vec3 position_m = Vec3::Zero();
+  Vec3 velocity_m_s = Vec3::Zero();
+  double altimeter_m = 0;
+  int altimeter_flag = 0;  // 1 valid, -1 too close, 0 too far
+  std::array<bool, kMaxFeet> leg_switch_raw{};
+  std::array<double, kMaxFeet> foot_normal_N{};
+};
+
 // Landing record kept by the plant.
 struct ContactRecord {
   bool airborne_once = false;            // left the ground at least once
@@ -222,6 +242,8 @@ class Plant {
   // layout) with this wind, engine switch and the ground in force now; the
   // mass properties those of x's fuel (CG offset included).
   PlantForces forces_at(const VecX& x, const Vec3& wind_ned_m_s, bool engine_on) const;
+  // The sensors' noise-free readings at x (the same sensor models as step()'s samples).
+  PlantSensorReadings sensors_at(const VecX& x, const Vec3& wind_ned_m_s, bool engine_on) const;
 
   struct Impl;
 

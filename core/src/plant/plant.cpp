@@ -322,6 +322,41 @@ double Plant::tip_angle_rad() const {
   return std::atan2(impl_->tip_edge_m, mp.cg_body_m(0) - impl_->feet_station_m);
 }
 
+
+namespace {
+// The altimeter sample's reading: the range (plus noise) less the mount's
+// height above the feet's plane; out of range, the nearer range limit.
+double altimeter_reading(const SensorParams& sp, const plant_parts::AltimeterRange& ar, double zero_m, double noise_m) {
+  return (ar.flag == 1 ? ar.range_m + noise_m : std::clamp(ar.range_m, sp.altimeter_range_min_m, sp.altimeter_range_max_m)) -
+         zero_m;
+}
+}  // namespace
+
+PlantSensorReadings Plant::sensors_at(const VecX& x, const Vec3& wind_ned_m_s, bool engine_on) const {
+  const Impl& m = *impl_;
+  const PlantForces f = forces_at(x, wind_ned_m_s, engine_on);
+  MassProperties mp = m.model.mass_properties(x(px::fuel));
+  mp.cg_body_m += cfg_.cg_offset_m;
+  const Vec4 q = x.segment<4>(px::q).normalized();
+  const Mat3 R = quat_to_rotation<double>(q);
+  PlantSensorReadings r;
+  r.gyro_rad_s = Vec3(x.segment<3>(px::omega_i)) + cfg_.gyro_bias_rad_s;
+  r.accel_m_s2 = (f.force_body + R.transpose() * f.contact_ned) / mp.mass_kg;
+  r.encoder_rad = x.segment<3>(px::gimbal);
+  r.load_cell_N = f.thrust_each;
+  r.attitude = q(0) < 0 ? Vec4(-q) : q;
+  const Vec3 p_ned = m.R_ecef_to_ned * Vec3(x.segment<3>(px::dr));
+  r.position_m = p_ned - m.initial_position_ned;
+  r.velocity_m_s = m.R_ecef_to_ned * Vec3(x.segment<3>(px::v));
+  const plant_parts::AltimeterRange ar = plant_parts::altimeter_range(m.vehicle.sensors, R, p_ned, mp.cg_body_m, ground_down_m_);
+  r.altimeter_m = altimeter_reading(m.vehicle.sensors, ar, m.altimeter_zero_m, 0.0);
+  r.altimeter_flag = ar.flag;
+  for (size_t k = 0; k < m.feet.body_m.size(); ++k)
+    r.leg_switch_raw[k] = f.foot_normal_N[k] > m.vehicle.sensors.leg_switch_force_threshold_N;
+  r.foot_normal_N = f.foot_normal_N;
+  return r;
+}
+
 PlantForces Plant::forces_at(const VecX& x, const Vec3& wind_ned_m_s, bool engine_on) const {
   if (x.size() != px::n) throw std::invalid_argument("Plant::forces_at: the state needs px::n entries");
   MassProperties mp = impl_->model.mass_properties(x(px::fuel));
@@ -502,22 +537,14 @@ IntegratorStatus Plant::step(double t_end, const PlantCommand& c, std::vector<Se
       if (alt_due) {
         // Slant range along the boresight (body -x) to the flat ground below.
         const Mat3 R = quat_to_rotation<double>(tr.q_body_to_ned);
-        const Vec3 p_alt = tr.position_ned_m + R * (sp.altimeter_position_body_m - m.mp_tick.cg_body_m);
-        const Vec3 beam = -R.col(0);
+        const plant_parts::AltimeterRange ar =
+            plant_parts::altimeter_range(sp, R, tr.position_ned_m, m.mp_tick.cg_body_m, ground_down_m_);
         SensorSample a;
         a.t_s = t_;
         a.kind = SensorKind::altimeter;
-        double range = sp.altimeter_range_max_m;
-        bool valid = false;
-        if (beam(2) > 1e-3) {
-          range = (ground_down_m_ - p_alt(2)) / beam(2);
-          valid = range >= sp.altimeter_range_min_m && range <= sp.altimeter_range_max_m;
-        }
         const double noise_alt = noise ? sp.altimeter_noise_m * m.rng_alt.next() : 0.0;
-        // Out of range: the reading at the nearer range limit, flagged -1 (too close) or 0 (too far / no ground).
-        a.v[0] = (valid ? range + noise_alt : std::clamp(range, sp.altimeter_range_min_m, sp.altimeter_range_max_m)) -
-                 m.altimeter_zero_m;
-        a.v[1] = valid ? 1.0 : (beam(2) > 1e-3 && range < sp.altimeter_range_min_m ? -1.0 : 0.0);
+        a.v[0] = altimeter_reading(sp, ar, m.altimeter_zero_m, noise_alt);
+        a.v[1] = ar.flag;
         out.push_back(a);
         m.next_alt = static_cast<double>(++m.n_alt + 1) * m.dt_alt;
       }

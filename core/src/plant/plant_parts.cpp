@@ -121,6 +121,20 @@ Feet feet_of(const LandingGear& gear) {
               gear.friction_slip_speed_m_s};
 }
 
+AltimeterRange altimeter_range(const SensorParams& sp, const Mat3& R, const Vec3& p_ned, const Vec3& cg_body_m,
+                               double ground_down_m) {
+  const Vec3 p_alt = p_ned + R * (sp.altimeter_position_body_m - cg_body_m);
+  const Vec3 beam = -R.col(0);
+  AltimeterRange a;
+  a.range_m = sp.altimeter_range_max_m;
+  if (beam(2) > 1e-3) {
+    a.range_m = (ground_down_m - p_alt(2)) / beam(2);
+    const bool valid = a.range_m >= sp.altimeter_range_min_m && a.range_m <= sp.altimeter_range_max_m;
+    a.flag = valid ? 1 : (a.range_m < sp.altimeter_range_min_m ? -1 : 0);
+  }
+  return a;
+}
+
 double feet_height(const Feet& feet, const Vec3& p_ned, const Mat3& R, const Vec3& cg_body_m, double ground_down_m) {
   double height = 1e9;
   for (const Vec3& f : feet.body_m) {

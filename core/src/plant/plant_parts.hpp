@@ -65,6 +65,17 @@ struct Feet {
 };
 Feet feet_of(const LandingGear& gear);
 
+// The altimeter's slant range along its boresight (body -x) from its mount
+// (sp.altimeter_position_body_m, body, CG at cg_body_m) to the flat ground at
+// ground_down_m (NED down); flag 1 within [range_min, range_max], -1 too close,
+// 0 too far or no ground under the beam (range_m then range_max).
+struct AltimeterRange {
+  double range_m = 0;  // [m]
+  int flag = 0;
+};
+AltimeterRange altimeter_range(const SensorParams& sp, const Mat3& R, const Vec3& p_ned, const Vec3& cg_body_m,
+                               double ground_down_m);
+
 // Height of the lowest foot above the ground at `ground_down_m` (NED down) [m].
 double feet_height(const Feet& feet, const Vec3& p_ned, const Mat3& R, const Vec3& cg_body_m, double ground_down_m);
 
