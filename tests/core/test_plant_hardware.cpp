@@ -347,10 +347,17 @@ TEST(PlantActuators, MotorTravelClampsTheGimbalInput) {
   PlantConfig c = make_plant_config(v, "ideal");
   c.gravity = c.ground = c.sensor_noise = false;
   c.flat_earth = true;
-  Plant p(v, s, c, 1);
-  std::vector<SensorSample> out;
   Input u = Input::Zero();
   u(1) = deg2rad(40);  // beyond the travel (17 deg)
+  std::vector<SensorSample> out;
+  // The ideal plant (the comparison model) has no motor: the logged command as it is.
+  Plant free_plant(v, s, c, 1);
+  free_plant.step(2.0, PlantCommand{u, false}, out);
+  EXPECT_NEAR(free_plant.truth().gimbal_rad(1), deg2rad(40), 1e-6);
+  // With the motor (mismatch sets it) the travel clamps.
+  EXPECT_TRUE(make_plant_config(v, "mismatch").motor_travel_limit);
+  c.motor_travel_limit = true;
+  Plant p(v, s, c, 1);
   p.step(2.0, PlantCommand{u, false}, out);
   EXPECT_NEAR(p.truth().gimbal_rad(1), v.motor_travel_limits_rad(1), 1e-6);
   EXPECT_GT(v.motor_travel_limits_rad(1), v.command_limits_rad(1));

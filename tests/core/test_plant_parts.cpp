@@ -170,12 +170,17 @@ TEST(PlantParts, PointMassGravityCentrifugalAndCoriolisOnTheEquator) {
 TEST(PlantParts, ActuatorInputClampsAtTravelAndIdle) {
   const VehicleParams veh = vtvl_test::paper_vehicle();
   const Vec3 lim = veh.motor_travel_limits_rad;
-  const Input u = pp::actuator_input(veh, Input(10, -10, 0.01, 0.3), 0.0, true);
+  const PlantConfig with_motor = make_plant_config(veh, "mismatch");
+  const Input u = pp::actuator_input(veh, with_motor, Input(10, -10, 0.01, 0.3), 0.0, true);
   EXPECT_EQ(u(0), lim(0));
   EXPECT_EQ(u(1), -lim(1));
   EXPECT_EQ(u(2), 0.01);
   EXPECT_EQ(u(3), veh.idle_throttle);  // a running engine does not go below idle
-  EXPECT_EQ(pp::actuator_input(veh, Input(0, 0, 0, 0.3), 0.7, false)(3), 0.0);
+  EXPECT_EQ(pp::actuator_input(veh, with_motor, Input(0, 0, 0, 0.3), 0.7, false)(3), 0.0);
+  // no motor (the ideal plant): the command as it is
+  const Input free = pp::actuator_input(veh, make_plant_config(veh, "ideal"), Input(10, -10, 0.01, 0.3), 0.5, true);
+  EXPECT_EQ(free(0), 10.0);
+  EXPECT_EQ(free(1), -10.0);
 }
 
 TEST(PlantParts, ActuatorDerivativesOfFilterServoPlayAndRateLimit) {

@@ -61,6 +61,8 @@ struct PlantConfig {
   bool motor_lag = false;                // servo motor first-order lag on
   double motor_time_constant_s = 0.02;   // [s]
   bool motor_rate_limit = false;         // servo motor rate limit on
+  bool motor_travel_limit = false;       // the motor command clamped at gimbal.motor.travel_limits_deg (mismatch:
+                                         // the ideal plant, the comparison model, has no motor and no clamp)
   double motor_rate_limit_rad_s = 3.49;  // [rad/s]
   bool servo_reaction_torque = false;    // reaction of the gimbal assembly's momentum on the body
   double servo_reaction_inertia_scale = 1;  // scale of h_g (the effect's inertia_scale) [-]

@@ -72,7 +72,7 @@ std::vector<VecX> actuator_chain(const VehicleParams& veh, const PlantConfig& cf
     // The throttle through its transport delay: the command in force `delay` earlier (sigma0 before t = 0).
     const double tq = t - delay;
     const double throttle = delay > 0 ? (tq + 1e-12 < 0 ? sigma0 : u_cmd[row_at(tq)](3)) : u_cmd[k](3);
-    const Input u_in = actuator_input(veh, u_cmd[k], throttle, on);
+    const Input u_in = actuator_input(veh, cfg, u_cmd[k], throttle, on);
     auto rhs = [&](double, const VecX& xs, VecX& dx) {
       dx.setZero();
       actuator_derivatives(cfg, u_in, xs, dx);

@@ -138,7 +138,7 @@ static void plant_rhs(const Plant::Impl& m, const PlantConfig& cfg, double groun
   const bool engine_on = ov.engine_on ? *ov.engine_on : m.engine_on;
 
   dx.setZero();
-  const Input u_in = pp::actuator_input(veh, m.u_held, m.delayed_throttle(t, cfg.throttle_delay_s), engine_on);
+  const Input u_in = pp::actuator_input(veh, cfg, m.u_held, m.delayed_throttle(t, cfg.throttle_delay_s), engine_on);
   const Vec3 gimbal_acc = pp::actuator_derivatives(cfg, u_in, x, dx);
   const double sigma = pp::throttle_derivatives(cfg, veh.spool_down_time_constant_s, engine_on, x, dx);
 

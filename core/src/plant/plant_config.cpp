@@ -13,6 +13,7 @@ PlantConfig make_plant_config(const VehicleParams& v, const std::string& name) {
   const bool mismatch = name == "mismatch";
   c.motor_lag = mismatch;
   c.motor_rate_limit = mismatch;
+  c.motor_travel_limit = mismatch;
   c.motor_time_constant_s = v.motor_time_constant_s;
   c.motor_rate_limit_rad_s = v.motor_rate_limit_rad_s;
   c.servo_reaction_torque = mismatch;  // paper section 4: a high-fidelity addition

@@ -14,10 +14,12 @@ namespace {
 constexpr double kFastMotorTau_s = 1e-3;  // motor time constant when only its rate limit is on
 }  // namespace
 
-Input actuator_input(const VehicleParams& veh, const Input& u_held, double throttle_command, bool engine_on) {
+Input actuator_input(const VehicleParams& veh, const PlantConfig& cfg, const Input& u_held, double throttle_command,
+                     bool engine_on) {
   Input u_in;
   for (int i = 0; i < 3; ++i)
-    u_in(i) = std::clamp(u_held(i), -veh.motor_travel_limits_rad(i), veh.motor_travel_limits_rad(i));
+    u_in(i) = cfg.motor_travel_limit ? std::clamp(u_held(i), -veh.motor_travel_limits_rad(i), veh.motor_travel_limits_rad(i))
+                                     : u_held(i);
   // A running engine does not go below idle; a cut one takes no throttle.
   u_in(3) = engine_on ? std::clamp(throttle_command, veh.idle_throttle, 1.0) : 0.0;
   return u_in;

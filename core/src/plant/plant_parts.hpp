@@ -17,8 +17,11 @@
 namespace vtvl::plant_parts {
 
 // The commands the command filter sees: motor commands clamped at the
-// motors' travel; a running engine's throttle within [idle, 1], a cut one's 0.
-Input actuator_input(const VehicleParams& veh, const Input& u_held, double throttle_command, bool engine_on);
+// motors' travel where the configuration has the motor (mismatch; the ideal
+// plant, the comparison model, filters the logged command as it is); a
+// running engine's throttle within [idle, 1], a cut one's 0.
+Input actuator_input(const VehicleParams& veh, const PlantConfig& cfg, const Input& u_held, double throttle_command,
+                     bool engine_on);
 
 // d/dt of the gimbal actuator blocks (px::cmd..px::flex_rate, and the
 // throttle's filtered command px::cmd + 3) under the input `u_in` (of
