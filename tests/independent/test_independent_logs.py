@@ -26,10 +26,7 @@ def test_representative_case_is_right(log_dir, name):
     assert rows[0]["right"], rows[0]
 
 
-def test_full_set_at_least_95_percent_right(log_dir):
-    if not FULL:
-        names = cs.REPRESENTATIVE  # the normal run has them above; the full set only under VTVL_TEST_FULL=1
-        assert set(names) <= set(cs.BY_NAME)
-        return
-    frac, rows = score.score(log_dir, generate=True)
-    assert frac >= 0.95, [r for r in rows if not r["right"]]
+if FULL:  # defined only under VTVL_TEST_FULL=1 (make test-full), so the normal run neither runs nor skips it
+    def test_full_set_at_least_95_percent_right(log_dir):
+        frac, rows = score.score(log_dir, generate=True)
+        assert frac >= 0.95, [r for r in rows if not r["right"]]
