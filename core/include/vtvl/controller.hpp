@@ -78,7 +78,7 @@ struct MissionParams {
   double touchdown_altimeter_max_m = 0.08;    // altimeter at or below this means contact [m]
   double touchdown_debounce_s = 0.03;         // conditions held this long [s]
   double touchdown_stall_speed_m_s = 0.1;     // second cue: the estimated descent rate below this ... [m/s]
-  double touchdown_stall_s = 0.2;             // ... with the altimeter at contact, held this long [s]
+  double touchdown_stall_s = 0.1;             // ... with the altimeter at contact, held this long [s]
   double takeoff_observer_moment_gain = 0.65; // the disturbance observer's moment gain during the take-off [-]
   double takeoff_observer_s = 3.0;            // from the start this long (then the flight gain) [s]
   double idle_time_s = 1.0;                   // from touchdown to the engine cut [s]
