@@ -284,10 +284,13 @@ void bind_plant(nb::module_& m) {
       "plant_forces",
       [](const std::string& vehicle_json, const std::string& scenario_json, const std::string& plant,
          const CArray& states_a, const std::optional<CArray>& wind_a, const std::optional<CArray>& engine_on_a,
-         const nb::dict& options) {
+         const nb::dict& options, const std::string& frame) {
         const VehicleParams v = parse_vehicle_json(vehicle_json, "<vehicle>");
         const ScenarioParams s = parse_scenario_json(scenario_json, "<scenario>");
         const PlantConfig cfg = config_from(v, plant, options);
+        if (frame != "ecef" && frame != "ned")
+          throw nb::value_error(("frame must be \"ecef\" or \"ned\", got \"" + frame + "\"").c_str());
+        const bool ned = frame == "ned";
         const auto X = matrix_arg(states_a, "states", px::n);
         const long n = X.rows();
         const bool has_wind = wind_a.has_value();
@@ -295,12 +298,18 @@ void bind_plant(nb::module_& m) {
         if (has_wind && W.rows() != n) throw nb::value_error("wind must have one row per row of states");
         const std::vector<bool> on = flags_arg(engine_on_a, "engine_on", n);
         const int feet = static_cast<int>(v.landing_gear.feet_body_m.size());
-        RowMatX F(n, 3), M(n, 3), C(n, 3), CM(n, 3), FN(n, feet), S(n, 4);
+        RowMatX F(n, 3), M(n, 3), C(n, 3), CM(n, 3), FN(n, feet), S(n, 5), A(n, 3), SF(n, 3), H(n, 3), HD(n, 3),
+            JJ(n, 9);
         {
           nb::gil_scoped_release release;
           const Plant p(v, s, cfg, 0);
+          const Mat3 R_ne = p.frame().R_ned_to_ecef;
           for (long k = 0; k < n; ++k) {
-            const VecX x = X.row(k).transpose();
+            VecX x = X.row(k).transpose();
+            if (ned) {  // the dr and v blocks hold the NED position from the site and the NED velocity
+              x.segment<3>(px::dr) = R_ne * Vec3(x.segment<3>(px::dr));
+              x.segment<3>(px::v) = R_ne * Vec3(x.segment<3>(px::v));
+            }
             const Vec3 w = has_wind ? Vec3(W.row(k).transpose()) : Vec3::Zero();
             const PlantForces f = p.forces_at(x, w, on.empty() || on[static_cast<size_t>(k)]);
             F.row(k) = f.force_body.transpose();
@@ -308,7 +317,13 @@ void bind_plant(nb::module_& m) {
             C.row(k) = f.contact_ned.transpose();
             CM.row(k) = f.contact_moment_body.transpose();
             for (int j = 0; j < feet; ++j) FN(k, j) = f.foot_normal_N[static_cast<size_t>(j)];
-            S.row(k) << f.thrust_each, f.fuel_flow, f.height, f.contact ? 1.0 : 0.0;
+            S.row(k) << f.thrust_each, f.fuel_flow, f.height, f.contact ? 1.0 : 0.0, f.mass_kg;
+            A.row(k) = f.angular_acceleration_body.transpose();
+            SF.row(k) = f.specific_force_body.transpose();
+            H.row(k) = f.servo_reaction_momentum_body.transpose();
+            HD.row(k) = f.servo_reaction_momentum_rate_body.transpose();
+            for (int i = 0; i < 3; ++i)
+              for (int j = 0; j < 3; ++j) JJ(k, 3 * i + j) = f.inertia_kgm2(i, j);
           }
         }
         nb::dict d;
@@ -321,12 +336,21 @@ void bind_plant(nb::module_& m) {
         d["fuel_flow_kg_s"] = Eigen::VectorXd(S.col(1));
         d["height_m"] = Eigen::VectorXd(S.col(2));
         d["contact"] = Eigen::VectorXd(S.col(3));
+        d["mass_kg"] = Eigen::VectorXd(S.col(4));
+        d["angular_acceleration_body_rad_s2"] = A;
+        d["specific_force_body_m_s2"] = SF;
+        d["servo_reaction_momentum_body_Nms"] = H;
+        d["servo_reaction_momentum_rate_body_Nm"] = HD;
+        d["inertia_kgm2"] = JJ;
         return d;
       },
       "vehicle_json"_a, "scenario_json"_a, "plant"_a, "states"_a,
-      "wind"_a = nb::none(), "engine_on"_a = nb::none(), "options"_a = nb::dict(),
+      "wind"_a = nb::none(), "engine_on"_a = nb::none(), "options"_a = nb::dict(), "frame"_a = "ecef",
       "The plant's forces and moments at each row of states (N, 38; the plant state layout) with the wind (N, 3; "
-      "empty: calm) and engine switch (N; empty: on), the ground under the scenario's initial state: a dict of arrays");
+      "empty: calm) and engine switch (N; empty: on), the ground under the scenario's initial state: a dict of arrays "
+      "(also the rigid body's angular acceleration J^-1 (M - w x J w) and specific force, mass, inertia (N, 9 "
+      "row-major) and the servo reaction's h_g and (dh_g/dt)_body). frame=\"ned\": the states' dr and v blocks "
+      "hold the NED position from the site and the NED velocity (converted with the site's frame)");
 }
 
 }  // namespace vtvl_py

@@ -150,6 +150,9 @@ void bind_sim(nb::module_& m) {
         read_option(plant_options, "keep_sensors", cfg.keep_sensors);
         read_option(plant_options, "draw_landing_pad_height", cfg.draw_landing_pad_height);
         read_option(plant_options, "landing_mode", cfg.landing_mode);
+        if (plant_options.contains("gimbal_excitation_rad"))
+          cfg.gimbal_excitation_rad = nb::cast<vtvl::Vec3>(plant_options["gimbal_excitation_rad"]);
+        read_option(plant_options, "gimbal_excitation_start_s", cfg.gimbal_excitation_start_s);
         read_option(plant_options, "nmpc_prediction_backlash", cfg.nmpc_prediction_backlash);
         read_option(plant_options, "nmpc_prediction_backlash_smoothing", cfg.nmpc_prediction_backlash_smoothing);
         if (!stop.is_none()) {

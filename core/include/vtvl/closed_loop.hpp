@@ -67,6 +67,12 @@ struct ClosedLoopConfig {
   double abort_position_error_m = 50.0;  // stop a diverged run early [m]
   bool keep_sensors = false;        // keep every sensor sample and command (flight logs)
   bool disturbance_observer = true; // offset-free NMPC: estimate the force/moment the model lacks
+  // Gimbal excitation for identification flights (synthetic logs): a multisine of
+  // amplitude A_i per axis, A_i (sin(2 pi 0.8 t + i) + sin(2 pi 1.9 t + 2i) + sin(2 pi 3.7 t + 3i)) / 3
+  // with t from `gimbal_excitation_start_s`, added to every command the controller sends (the
+  // plant and the logged command see it; the controller counters it as a disturbance). Zero: off.
+  Vec3 gimbal_excitation_rad = Vec3::Zero();
+  double gimbal_excitation_start_s = 0;
   // The gimbal backlash in the NMPC's prediction model (scenario case
   // "nmpc_prediction_includes": ["gimbal_backlash"], II-naive): half-widths
   // the vehicle file's (effects overriding), p_0 the estimator's play_rad().

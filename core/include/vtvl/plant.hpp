@@ -174,6 +174,17 @@ struct PlantForces {
   double fuel_flow = 0;                 // [kg/s]
   bool contact = false;                 // any foot loaded
   double height = 0;                    // lowest foot above ground [m]
+  // The rigid body at this state (filled by forces_at): the inertial rate's
+  // derivative J^-1 (M - w x J w) with J of the state's fuel, the specific
+  // force (F + contact) / m in body axes, and the servo reaction's parts
+  // (zero when it is off): h_g and its body-axes rate, so that the torque
+  // -(dh_g/dt)_body - w x h_g can be integrated exactly.
+  Vec3 angular_acceleration_body = Vec3::Zero();   // [rad/s^2]
+  Vec3 specific_force_body = Vec3::Zero();         // [m/s^2]
+  Vec3 servo_reaction_momentum_body = Vec3::Zero();       // h_g [N m s]
+  Vec3 servo_reaction_momentum_rate_body = Vec3::Zero();  // (dh_g/dt)_body [N m]
+  double mass_kg = 0;                   // [kg]
+  Mat3 inertia_kgm2 = Mat3::Zero();     // about the true CG, body [kg m^2]
 };
 
 // Landing record kept by the plant.

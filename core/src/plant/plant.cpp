@@ -93,10 +93,13 @@ using Forces = PlantForces;
 
 }  // namespace
 
-// The servo reaction torque of plant.hpp: -(dh_g/dt)_body - w x h_g from the
+// The servo reaction of plant.hpp: h_g and its body-axes rate from the
 // gimbal angles, rates and the servo's accelerations `acc` (eq. 10).
-static Vec3 servo_reaction_torque(const Plant::Impl& m, const PlantConfig& cfg, const VecX& x, const Vec3& acc,
-                                  const Vec3& w_i) {
+struct ServoReaction {
+  Vec3 h = Vec3::Zero();      // h_g [N m s]
+  Vec3 h_dot = Vec3::Zero();  // (dh_g/dt)_body [N m]
+};
+static ServoReaction servo_reaction(const Plant::Impl& m, const PlantConfig& cfg, const VecX& x, const Vec3& acc) {
   const double s = cfg.servo_reaction_inertia_scale;
   const double Jf = m.gimbal_frame_inertia, Je = m.vehicle.engine_inertia_own_yy_kgm2;
   const double dz = x(px::gimbal + 2), dy = x(px::gimbal + 1);
@@ -106,10 +109,18 @@ static Vec3 servo_reaction_torque(const Plant::Impl& m, const PlantConfig& cfg, 
   const Vec3 a_y = Rz * Vec3::UnitY();
   const Vec3 a_x = Rz * (rot_y(dy) * m.trim_axis_sum);  // sum over the engines of a_x,k
   const Vec3 w_frame = rate(2) * a_z + rate(1) * a_y;     // the frame's rate relative to the body
-  const Vec3 h = s * (Je * rate(0) * a_x + Jf * rate(1) * a_y + Jf * rate(2) * a_z);
-  const Vec3 h_dot = s * (Je * (acc(0) * a_x + rate(0) * w_frame.cross(a_x)) +
-                          Jf * (acc(1) * a_y + rate(1) * rate(2) * a_z.cross(a_y)) + Jf * acc(2) * a_z);
-  return -h_dot - w_i.cross(h);
+  ServoReaction r;
+  r.h = s * (Je * rate(0) * a_x + Jf * rate(1) * a_y + Jf * rate(2) * a_z);
+  r.h_dot = s * (Je * (acc(0) * a_x + rate(0) * w_frame.cross(a_x)) +
+                 Jf * (acc(1) * a_y + rate(1) * rate(2) * a_z.cross(a_y)) + Jf * acc(2) * a_z);
+  return r;
+}
+
+// The servo reaction torque of plant.hpp: -(dh_g/dt)_body - w x h_g (w_i the inertial body rate).
+static Vec3 servo_reaction_torque(const Plant::Impl& m, const PlantConfig& cfg, const VecX& x, const Vec3& acc,
+                                  const Vec3& w_i) {
+  const ServoReaction r = servo_reaction(m, cfg, x, acc);
+  return -r.h_dot - w_i.cross(r.h);
 }
 
 // The right-hand side: the parts of plant/plant_parts.hpp composed. The
@@ -329,6 +340,22 @@ PlantForces Plant::forces_at(const VecX& x, const Vec3& wind_ned_m_s, bool engin
   VecX dx(px::n);
   Forces fr;
   plant_rhs(*impl_, cfg_, ground_down_m_, t_, x, dx, &fr, nullptr, RhsOverrides{&mp, &wind_ned_m_s, &engine_on});
+  // The rigid body with the mass properties of x's fuel (the plant's own step freezes them per tick).
+  const Vec3 w_i = x.segment<3>(px::omega_i);
+  const Mat3& J = mp.inertia_kgm2;
+  fr.angular_acceleration_body = J.inverse() * (fr.moment_body - w_i.cross(J * w_i));
+  const Mat3 R = quat_to_rotation<double>(Vec4(x.segment<4>(px::q).normalized()));
+  fr.specific_force_body = (fr.force_body + R.transpose() * fr.contact_ned) / mp.mass_kg;
+  fr.mass_kg = mp.mass_kg;
+  fr.inertia_kgm2 = J;
+  if (cfg_.servo_reaction_torque) {
+    VecX dxa = VecX::Zero(px::n);
+    const Vec3 acc = plant_parts::actuator_derivatives(
+        cfg_, plant_parts::actuator_input(impl_->vehicle, impl_->u_held, 0.0, engine_on), x, dxa);
+    const ServoReaction r = servo_reaction(*impl_, cfg_, x, acc);
+    fr.servo_reaction_momentum_body = r.h;
+    fr.servo_reaction_momentum_rate_body = r.h_dot;
+  }
   return fr;
 }
 

@@ -396,6 +396,15 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
       }
     }
     u_pending = inverse ? inverse->apply(u_new) : u_new;
+    if (config.gimbal_excitation_rad.squaredNorm() > 0 && t_k >= config.gimbal_excitation_start_s) {
+      const double te = t_k - config.gimbal_excitation_start_s;
+      for (int i = 0; i < 3; ++i) {
+        const double di = static_cast<double>(i);
+        u_pending(iu::gimbal + i) += config.gimbal_excitation_rad(i) *
+                                     (std::sin(2 * kPi * 0.8 * te + di) + std::sin(2 * kPi * 1.9 * te + 2 * di) +
+                                      std::sin(2 * kPi * 3.7 * te + 3 * di)) / 3.0;
+      }
+    }
     if (config.keep_sensors) res.controller_commands.push_back(u_new);
     const double delay = std::min(0.999 * Ts, config.measured_delay ? solve_s : config.compute_delay_s);
     // Advance the plant: the old command until the delay has passed, then the new one.
