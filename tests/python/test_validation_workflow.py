@@ -49,7 +49,11 @@ CASES = [
     ("ground_effect", "flight", {"gain": 0.5, "height_scale_m": 0.2}, 15.0, "low", False),
     ("thrust_misalignment", "flight", {"angle_rad": [0.01, -0.015]}, 15.0, "paper", True),
     ("thrust_misalignment", "flight", {"angle_rad": [-0.02, 0.008]}, 15.0, "paper", False),
+    # the hover profile flies with a gimbal multisine on the commands (synth_log excite_rad)
+    ("servo_reaction_torque", "flight", {"inertia_scale": 1.0}, 14.0, "hover", True),
+    ("servo_reaction_torque", "flight", {"inertia_scale": 0.6}, 14.0, "hover", False),
 ]
+EXCITE = (0.0, 0.05, 0.05)
 SELECTED = [c for c in CASES if FULL or c[5]]
 
 
@@ -64,7 +68,8 @@ def test_the_subset_covers_every_effect_of_the_library():
 @pytest.mark.parametrize("name,kind,params,duration,profile,_", SELECTED,
                          ids=[f"{c[0]}-{c[1]}-{i}" for i, c in enumerate(SELECTED)])
 def test_a_hidden_effect_is_named_fitted_and_the_gap_shrinks(tmp_path, name, kind, params, duration, profile, _):
-    data, _m = synth_log(kind, tmp_path / "log", {name: params}, seed=11, duration_s=duration, profile=profile)
+    data, _m = synth_log(kind, tmp_path / "log", {name: params}, seed=11, duration_s=duration, profile=profile,
+                         excite_rad=EXCITE if profile == "hover" else None)
     r = discrepancy(data, tmp_path / "out").report
     assert r["effects"], r
     first = r["effects"][0]
@@ -72,7 +77,7 @@ def test_a_hidden_effect_is_named_fitted_and_the_gap_shrinks(tmp_path, name, kin
     ok, msg = within_tolerance(name, first["parameters"], params)
     assert ok, msg
     assert r["gap_after"]["value"] <= 0.5 * r["gap_before"]["value"], (r["gap_before"], r["gap_after"])
-    assert r["verdict"] in ("explained", "partly explained")
+    assert r["verdict"] == "explained"
     assert r["where"], "a significant gap says where it is"
 
 

@@ -44,7 +44,8 @@ def cmd_synth_log(args) -> int:
         return 2
     data, meta = synth_log(args.kind, args.out, hidden, seed=args.seed, vehicle=args.vehicle,
                            duration_s=args.duration, controller=args.controller, estimator=args.estimator,
-                           profile=args.profile, wind=args.wind, fmt=args.format)
+                           profile=args.profile, wind=args.wind, fmt=args.format,
+                           excite_rad=args.excite)
     print(f"  {data}\n  {meta}")
     return 0
 
@@ -90,7 +91,9 @@ def register(subparsers) -> None:
     s.add_argument("--duration", type=float, default=None, help="seconds (default: 20 for benches, the scenario's for flights)")
     s.add_argument("--controller", default="I", help="scenario label whose controller flies (flight; default I: the NMPC)")
     s.add_argument("--estimator", default="truth", choices=["truth", "ekf"])
-    s.add_argument("--profile", default="paper", choices=["paper", "fast", "low"],
+    s.add_argument("--excite", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
+                   help="flight: a gimbal multisine of these amplitudes [rad] added to the commands from 3 s")
+    s.add_argument("--profile", default="paper", choices=["paper", "fast", "low", "hover"],
                    help="flight reference: paper (Table 3), fast (lateral moves), low (hops near the ground)")
     s.add_argument("--wind", action="store_true", help="fly in the scenario's wind (default: still air)")
     s.add_argument("--format", default="csv", choices=["csv", "parquet"])

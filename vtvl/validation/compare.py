@@ -3,10 +3,14 @@
 Bench logs are replayed open loop through the model (the log vehicle's
 `ideal` plant plus its `effects`, no sensor noise) and compared channel by
 channel. A flight is unstable open loop, so it is compared by equation error
-at the measured state: the actuator chains (gimbal servo, backlash, flex,
-throttle) are replayed open loop from the logged commands (they do not
-depend on the body), the model's specific force and angular acceleration are
-evaluated at the measured state with the replayed actuators, and
+at the measured state. All the physics is the core's (one source for a
+simulation and a comparison): the actuator chains (command filter, eq. 10
+servo, backlash, flex, throttle) are replayed open loop from the logged
+commands by `_core.plant_actuator_chain` (they do not depend on the body),
+and the specific force and angular acceleration (thrust, drag, servo
+reaction torque where the vehicle lists it, the rigid body's
+J w_dot = M - w x J w) come from `_core.plant_forces` at the measured states
+with the replayed actuators. Then
 
 - `accel_*`: accelerometer minus the model's specific force, sample by sample;
 - `gyro_*`: gyro minus the model's angular acceleration integrated over 1 s
@@ -15,8 +19,12 @@ evaluated at the measured state with the replayed actuators, and
   windows from the window's start attitude (shows a gyro bias);
 - `meas_gimbal_*` (when the flight log has encoders): as for a gimbal bench.
 
-Samples with the feet within 5 cm of the ground are left out of the flight
-residuals (the contact forces are not measured). Wind is taken as zero.
+A flight is compared from lift-off to the first ground contact after it
+(`comparison_window`, measured-data.md); the samples outside carry contact
+forces no sensor measures. Wind is taken as zero. The measured state's down
+position comes from the fixes and the accelerometer, and is referred to the
+ground the altimeter sees once clear of the pad (vtvl.validation.height): the
+ground effect depends on it.
 """
 from __future__ import annotations
 
@@ -29,41 +37,19 @@ import numpy as np
 import pandas as pd
 
 from vtvl.validation.effects import ACTUATOR_EFFECTS
+from vtvl.validation.height import landing_surface_height, smooth_down_position
 from vtvl.validation.logs import ACCEL, ATT, GYRO, MEAS_GIMBAL, MeasuredLog, noise_levels
 
 BLOCK_S = 0.5          # fit / held-out blocks alternate every BLOCK_S seconds
 GYRO_WINDOW_S = 1.0    # reset of the integrated angular-acceleration residual
 ATT_WINDOW_S = 10.0    # reset of the gyro-integrated attitude residual
 WHERE_WINDOW_S = 1.0   # time resolution of "where"
-GROUND_CLEARANCE_M = 0.05
+LIFTOFF_CLEARANCE_M = 0.05  # measured-data.md: lift-off by the altimeter or the feet's clearance
 EARTH_RATE_RAD_S = 7.2921150e-5
-PYTHON_SIDE_FLIGHT = {"thrust_scale", "ground_effect", "aero_drag", "cg_offset", "gyro_bias", "thrust_misalignment"}
 
 
 def effects_key(effects: dict) -> str:
     return json.dumps(effects, sort_keys=True)
-
-
-def isa_density(alt_m: float) -> float:
-    return 1.225 * (1.0 - 2.25577e-5 * alt_m) ** 4.2559
-
-
-def _rot_y(a):
-    c, s = np.cos(a), np.sin(a)
-    z, o = np.zeros_like(a), np.ones_like(a)
-    return np.stack([np.stack([c, z, s], -1), np.stack([z, o, z], -1), np.stack([-s, z, c], -1)], -2)
-
-
-def _rot_z(a):
-    c, s = np.cos(a), np.sin(a)
-    z, o = np.zeros_like(a), np.ones_like(a)
-    return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2)
-
-
-def _rot_x(a):
-    c, s = np.cos(a), np.sin(a)
-    z, o = np.zeros_like(a), np.ones_like(a)
-    return np.stack([np.stack([o, z, z], -1), np.stack([z, c, -s], -1), np.stack([z, s, c], -1)], -2)
 
 
 def quat_to_rot(q: np.ndarray) -> np.ndarray:
@@ -264,6 +250,67 @@ class BenchProblem(Problem):
         return out
 
 
+def comparison_window(d: pd.DataFrame, t_imu: np.ndarray, feet_height: np.ndarray,
+                      engine_on_imu: np.ndarray | None) -> dict:
+    """Where a flight log is compared (measured-data.md): from lift-off to the first ground contact after it.
+
+    Lift-off: the first `leg_contact` change from 1 to 0, else the first `height_agl_m` above 5 cm,
+    else the first IMU instant with the model's feet (at the measured position and attitude) 5 cm
+    clear of the take-off ground. The end: `leg_contact` back to 1; without the contact columns,
+    the first sample with the engines off after lift-off (`cmd_engine_on`), and otherwise the feet
+    back within 5 cm of the ground. No end found: the log's last IMU sample.
+    """
+    tt = d["time_s"].to_numpy(float)
+    t0, t_end = None, None
+    started = stopped = None
+    has = lambda c: c in d.columns and d[c].notna().sum() > 1
+    if has("leg_contact"):
+        ok = d["leg_contact"].notna().to_numpy()
+        tl, lc = tt[ok], d.loc[ok, "leg_contact"].to_numpy(float)
+        off = np.flatnonzero((lc[1:] < 0.5) & (lc[:-1] > 0.5))
+        if len(off):
+            t0, started = float(tl[off[0] + 1]), "leg_contact 1 -> 0"
+            back = np.flatnonzero((tl > t0) & (lc > 0.5))
+            if len(back):
+                t_end, stopped = float(tl[back[0]]), "leg_contact back to 1"
+    if t0 is None and has("height_agl_m"):
+        ok = d["height_agl_m"].notna().to_numpy()
+        th, h = tt[ok], d.loc[ok, "height_agl_m"].to_numpy(float)
+        up = np.flatnonzero(h > LIFTOFF_CLEARANCE_M)
+        if len(up):
+            t0, started = float(th[up[0]]), f"height_agl_m above {LIFTOFF_CLEARANCE_M} m"
+            # the legs' springs unload before the feet leave: not before the feet are clear too
+            clear = np.flatnonzero(feet_height > LIFTOFF_CLEARANCE_M)
+            if len(clear) and t_imu[clear[0]] > t0:
+                t0, started = float(t_imu[clear[0]]), started + f" and the feet {LIFTOFF_CLEARANCE_M} m clear"
+            if not has("leg_contact"):
+                down = np.flatnonzero((th > t0) & (h <= LIFTOFF_CLEARANCE_M))
+                if len(down):
+                    t_end, stopped = float(th[down[0]]), f"height_agl_m back within {LIFTOFF_CLEARANCE_M} m"
+    if t0 is None:
+        up = np.flatnonzero(feet_height > LIFTOFF_CLEARANCE_M)
+        if not len(up):
+            raise ValueError("flight log: the vehicle never leaves the ground (no leg_contact change, no "
+                             f"height_agl_m above {LIFTOFF_CLEARANCE_M} m, the feet never {LIFTOFF_CLEARANCE_M} m "
+                             "clear at the logged position)")
+        t0, started = float(t_imu[up[0]]), f"feet {LIFTOFF_CLEARANCE_M} m clear of the ground (position)"
+    contact_cols = has("leg_contact") or has("height_agl_m")
+    if t_end is None and not contact_cols:
+        if engine_on_imu is not None:
+            cut = np.flatnonzero((t_imu > t0) & (engine_on_imu < 0.5))
+            if len(cut):
+                t_end, stopped = float(t_imu[cut[0]]), "engines off (cmd_engine_on)"
+        if t_end is None:
+            down = np.flatnonzero((t_imu > t0) & (feet_height <= LIFTOFF_CLEARANCE_M))
+            if len(down):
+                t_end, stopped = float(t_imu[down[0]]), f"feet back within {LIFTOFF_CLEARANCE_M} m (position)"
+    if t_end is None:
+        t_end, stopped = float(t_imu[-1]), "end of the log"
+    # the samples outside [t0, t_end) are left out (open at the end: the contact sample carries contact forces)
+    return {"t_start_s": t0, "t_end_s": float(np.nextafter(t_end, -np.inf)) if stopped != "end of the log" else t_end,
+            "started_by": started, "stopped_by": stopped}
+
+
 class FlightProblem(Problem):
     """Equation error of a flight log at the measured state (see the module doc)."""
 
@@ -274,28 +321,12 @@ class FlightProblem(Problem):
         d = log.data
         v = vtvl.load_vehicle(self.vehicle)
         self.v = v
-        self.n_engines = v.engine_count
-        mounts = v.engine_mounts()
-        self.eng_pos = np.array([m[0] for m in mounts])
-        self.eng_install = np.array([_rot_z(np.float64(e[2])) @ _rot_y(np.float64(e[1])) @ _rot_x(np.float64(e[0]))
-                                     for _, e in mounts])
-        self.eng_y = self.eng_install[:, :, 1]
-        self.Jg = float(v.gimbal_frame_inertia())
-        self.Je = float(self.vehicle["engines"].get("inertia_own_yy_kgm2", 0.0))
-        aero = self.vehicle.get("aero", {})
-        self.cda0 = np.asarray(aero.get("cda_body_m2", [0, 0, 0]), float)
-        self.cop = np.asarray(aero.get("center_of_pressure_body_m", [0, 0, 0]), float)
+        self.fuel0 = float(v.fuel_initial_kg)
+        init = log.meta.get("initial_state", {}) or {}
+        self.scenario_json = json.dumps(base_scenario({k: v_ for k, v_ in init.items() if k != "quaternion_note"}))
         site = self.vehicle.get("site", {})
-        self.rho = isa_density(float(site.get("altitude_m", 0.0)))
         lat = math.radians(float(site.get("latitude_deg", 0.0)))
         self.earth_rate_ned = EARTH_RATE_RAD_S * np.array([math.cos(lat), 0.0, -math.sin(lat)])
-        # fuel grid for the mass properties
-        fg = np.linspace(0.0, v.fuel_initial_kg, 21)
-        mps = [v.mass_properties(float(f)) for f in fg]
-        self.fuel_grid = fg
-        self.mass_grid = np.array([m["mass_kg"] for m in mps])
-        self.cg_grid = np.array([m["cg_body_m"] for m in mps])
-        self.J_grid = np.array([m["inertia_kgm2"] for m in mps])
 
         tt = d["time_s"].to_numpy(float)
         imu = d["gyro_x_rad_s"].notna().to_numpy()
@@ -304,7 +335,6 @@ class FlightProblem(Problem):
         self.has_accel = all(c in d.columns for c in ACCEL) and d.loc[imu, ACCEL[0]].notna().all()
         self.accel = d.loc[imu, ACCEL].to_numpy(float) if self.has_accel else None
         # attitude (measured, or the gyro integrated from the initial state)
-        init = log.meta.get("initial_state", {}) or {}
         q_init = np.asarray(init.get("quaternion_body_to_ned", [math.sqrt(0.5), 0, math.sqrt(0.5), 0]), float)
         self.has_att = all(c in d.columns for c in ATT) and d[ATT[0]].notna().sum() > 10
         if self.has_att:
@@ -334,18 +364,52 @@ class FlightProblem(Problem):
                              ("vel_n_m_s", "vel_e_m_s", "vel_d_m_s")], 1)
         self.pos = np.stack([np.interp(self.t, tp, smooth(d.loc[pv, c].to_numpy(float))) for c in
                              ("pos_n_m", "pos_e_m", "pos_d_m")], 1)
-        # feet height above the ground the vehicle started on
-        cg0 = self.cg_grid[-1]
-        feet = np.asarray(self.vehicle["landing_gear"]["feet_body_m"], float)  # the vehicle file's gear
-        R0 = quat_to_rot(q_init[None])[0] if not self.has_att else quat_to_rot(self.att_q[:1])[0]
-        ground = np.max((R0 @ (feet - cg0).T)[2])
-        feet_d = self.pos[:, 2][:, None] + np.einsum("nj,kj->nk", self.R[:, 2, :], feet - cg0)
-        self.height = ground - feet_d.max(axis=1)
-        self.valid = (self.height > GROUND_CLEARANCE_M)
-        # initial throttle: the model's hover trim (or the initial state's throttle_state)
+        if self.has_accel and len(tp) > 3:
+            # the height enters the model (ground effect): the down position from the fixes and the
+            # accelerometer (vtvl.validation.height), not the fixes' centimetres of noise
+            a_down = np.einsum("nj,nj->n", self.R[:, 2, :], self.accel)
+            tilt_s = np.sqrt(np.clip(1.0 - self.R[:, 2, 0] ** 2, 0.0, 1.0))
+            sig_a = np.hypot(self.noise[ACCEL[0]], np.linalg.norm(self.accel, axis=1) * self.noise["att_x_rad"] * tilt_s)
+            k = np.clip(np.searchsorted(self.t, tp), 1, len(self.t) - 1)
+            k = np.where(np.abs(self.t[k - 1] - tp) < np.abs(self.t[k] - tp), k - 1, k)
+            self.pos[:, 2] = smooth_down_position(self.t, a_down, k, d.loc[pv, "pos_d_m"].to_numpy(float),
+                                                  d.loc[pv, "vel_d_m_s"].to_numpy(float), self.noise["pos_d_m"],
+                                                  self.noise["vel_d_m_s"], sig_a)
+        # the engine switch (cmd_engine_on, zero-order hold; absent = on) at the commands and the IMU instants
+        ct = self.cmds["time_s"].to_numpy(float)
+        if "cmd_engine_on" in d.columns and d["cmd_engine_on"].notna().any():
+            on = d["cmd_engine_on"].ffill().bfill().to_numpy(float)
+            self.engine_on_imu = on[imu]
+            # the command table rows: each row's switch is the one in force at its time
+            idx = np.clip(np.searchsorted(tt, ct, side="right") - 1, 0, len(tt) - 1)
+            self.engine_on_cmd = on[idx]
+            self.has_engine = True
+        else:
+            self.engine_on_imu = np.ones(len(self.t))
+            self.engine_on_cmd = None
+            self.has_engine = False
         ts = init.get("throttle_state", "hover trim")
         self._init_throttle = ts
         self.gimbal0 = init.get("gimbal_rad", [0.0, 0.0, 0.0])
+        # the instants the actuator chains are evaluated at: the IMU's and the encoders'
+        self.has_enc = all(c in d.columns for c in MEAS_GIMBAL) and d[MEAS_GIMBAL[0]].notna().sum() > 10
+        te_all = tt[d[MEAS_GIMBAL[0]].notna().to_numpy()] if self.has_enc else np.zeros(0)
+        self.t_chain = np.union1d(self.t, te_all) if self.has_enc else self.t
+        self._imu_in_chain = np.searchsorted(self.t_chain, self.t)
+        # feet height above the take-off ground of the model (the core's feet geometry at the measured states)
+        self.ground_shift = np.zeros(len(self.t))
+        f0 = self._forces(self.base_effects, self._chain(self.base_effects), np.full(len(self.t), self.fuel0))
+        self.height = f0["height_m"]
+        self.window = comparison_window(d, self.t, self.height, self.engine_on_imu if self.has_engine else None)
+        self.valid = (self.t >= self.window["t_start_s"]) & (self.t <= self.window["t_end_s"])
+        # the ground under the vehicle once it is clear of the pad: the altimeter's (ground_effect's height)
+        self.landing_surface = landing_surface_height(d, self.vehicle, self.t, self.R, self.height, self.valid)
+        if self.landing_surface is not None:
+            h_ls = self.landing_surface["height_m"]
+            clear = np.flatnonzero(self.valid & (self.height > max(0.0, h_ls) + LIFTOFF_CLEARANCE_M))
+            if len(clear):
+                self.ground_shift[clear[0]:] = h_ls
+                self.window["landing_surface_height_m"] = h_ls
 
         self.channels = []
         if self.has_accel:
@@ -358,11 +422,11 @@ class FlightProblem(Problem):
             self._prepare_attitude()
             for k, a in enumerate("xyz"):
                 self.channels.append(self._channel(f"att_{a}_rad", self.att_res_t, self.noise[f"att_{a}_rad"], "rad"))
-        self.has_enc = all(c in d.columns for c in MEAS_GIMBAL) and d[MEAS_GIMBAL[0]].notna().sum() > 10
         self.enc = {}
         if self.has_enc:
+            w0, w1 = self.window["t_start_s"], self.window["t_end_s"]
             for c in MEAS_GIMBAL:
-                ok = d[c].notna().to_numpy()
+                ok = d[c].notna().to_numpy() & (tt >= w0) & (tt <= w1)
                 self.enc[c] = (tt[ok], d.loc[ok, c].to_numpy(float))
                 self.channels.append(self._channel(c, tt[ok], self.noise[c], "rad"))
 
@@ -437,111 +501,82 @@ class FlightProblem(Problem):
         self.att_win = win[j]
         self.att_res_t = self.att_t[ok]
 
-    # -- the model ---------------------------------------------------------------------------
+    # -- the model: the core's actuator chains and forces (one source of physics) -------------
     def _sigma0(self, effects):
         if isinstance(self._init_throttle, (int, float)):
             ke = float(effects.get("throttle_dynamics", {}).get("ke", self.vehicle["engines"]["throttle"]["ke"]))
             from vtvl import _core
             return float(_core.effective_throttle(ke, float(self._init_throttle)))  # eq. 5
-        # The hover trim of the model as logged (the candidates' scale is left out: the first
-        # second is spent on the ground, outside the residuals, and the replay stays cached).
+        # The hover trim of the model as logged (the candidates' scale is left out: the time
+        # before lift-off is outside the residuals, and the actuator replay stays cached).
         trim = self.v.hover_trim(self.v.mass_properties(self.v.fuel_initial_kg)["mass_kg"])["throttle_ratio"]
         return float(min(1.0, trim / float(self.base_effects.get("thrust_scale", {}).get("scale", 1.0))))
 
-    def _actuators(self, effects):
-        # the flex of the mount compliance is linear: filtered here, not replayed
-        eff = {k: v for k, v in effects.items() if k in ACTUATOR_EFFECTS and k != "mount_compliance"}
-        key = "act:" + effects_key(eff) + f":{self._sigma0(effects):.9f}"
+    def _vehicle_json(self, effects: dict) -> str:
+        doc = copy.deepcopy(self.vehicle)
+        doc.pop("effects", None)
+        if effects:
+            doc["effects"] = copy.deepcopy(effects)
+        return json.dumps(doc)
+
+    def _chain(self, effects):
+        """The actuator blocks (plant_actuator_columns) at self.t_chain under the logged commands."""
+        from vtvl import _core
+        eff = {k: v for k, v in effects.items() if k in ACTUATOR_EFFECTS}
+        sigma0 = self._sigma0(effects)
+        key = "chain:" + effects_key(eff) + f":{sigma0:.12g}"
         if key not in self._cache:
-            tr = replay_actuators(self.vehicle, eff, self.cmds, self.duration, self._sigma0(effects), self.gimbal0)
-            tt = tr["time_s"].to_numpy()
-            cols = ["gimbal_x_rad", "gimbal_y_rad", "gimbal_z_rad", "gimbal_rate_x_rad_s", "gimbal_rate_y_rad_s",
-                    "gimbal_rate_z_rad_s", "thrust_axis_x_rad", "thrust_axis_y_rad", "thrust_axis_z_rad",
-                    "thrust_N", "fuel_kg"]
-            a = {c: _interp(tt, tr[c].to_numpy(), self.t) for c in cols}
-            a["truth_t"] = tt
-            a["truth_gimbal"] = tr[["gimbal_x_rad", "gimbal_y_rad", "gimbal_z_rad"]].to_numpy()
-            self._cache[key] = a
+            c = self.cmds
+            u = np.ascontiguousarray(c[["cmd_gimbal_x_rad", "cmd_gimbal_y_rad", "cmd_gimbal_z_rad",
+                                        "cmd_throttle"]].to_numpy(float))
+            on = None if self.engine_on_cmd is None else np.ascontiguousarray(self.engine_on_cmd, float)
+            self._cache[key] = _core.plant_actuator_chain(
+                self._vehicle_json(eff), "ideal", np.ascontiguousarray(c["time_s"].to_numpy(float)), u,
+                np.ascontiguousarray(self.t_chain), sigma0, np.asarray(self.gimbal0, float), {}, on)
         return self._cache[key]
 
-    def _flex(self, a, f_hz, zeta):
-        """Thrust-axis angles after the mount's second-order flex (exact for piecewise-linear gimbal)."""
-        from scipy.signal import cont2discrete, lfilter
-        tt = a["truth_t"]
-        dt = float(tt[1] - tt[0])
-        wc = 2 * math.pi * f_hz
-        num, den, _ = cont2discrete(([wc * wc], [1.0, 2 * zeta * wc, wc * wc]), dt, method="foh")
-        num = np.atleast_1d(np.squeeze(num))
-        g = a["truth_gimbal"]
-        out = np.empty((len(self.t), 3))
-        for k in range(3):
-            y = lfilter(num, den, g[:, k] - g[0, k]) + g[0, k]
-            out[:, k] = np.interp(self.t, tt, y)
-        return out
+    def _forces(self, effects, chain, fuel):
+        """_core.plant_forces at the measured states (attitude, inertial rate = gyro - bias, position,
+        velocity) with the replayed actuators and `fuel`."""
+        from vtvl import _core
+        L = _core.plant_state_layout
+        n = len(self.t)
+        x = np.zeros((n, L["n"]))
+        x[:, L["q"]:L["q"] + 4] = self.q
+        bias = np.asarray(effects.get("gyro_bias", {}).get("bias_rad_s", [0.0, 0.0, 0.0]), float)
+        x[:, L["omega_i"]:L["omega_i"] + 3] = self.gyro - bias
+        x[:, L["dr"]:L["dr"] + 3] = self.pos
+        # referred to the ground under the vehicle (the core's feet height is above the take-off ground)
+        x[:, L["dr"] + 2] += self.ground_shift
+        x[:, L["v"]:L["v"] + 3] = self.vel
+        x[:, L["cmd"]:L["fuel"]] = chain[self._imu_in_chain]
+        x[:, L["fuel"]] = fuel
+        return _core.plant_forces(self._vehicle_json(effects), self.scenario_json, "ideal", x, None,
+                                  np.ascontiguousarray(self.engine_on_imu, float),
+                                  {"ground": False, "wind": False, "sensor_noise": False}, "ned")
 
     def model(self, effects: dict) -> dict:
-        """Specific force, angular-acceleration parts and the actuators at the IMU instants."""
-        a = self._actuators(effects)
-        n = len(self.t)
-        if "mass" not in a:
-            fuel = np.clip(a["fuel_kg"], self.fuel_grid[0], self.fuel_grid[-1])
-            a["mass"] = np.interp(fuel, self.fuel_grid, self.mass_grid)
-            a["cg"] = np.stack([np.interp(fuel, self.fuel_grid, self.cg_grid[:, k]) for k in range(3)], 1)
-            a["J"] = np.stack([np.stack([np.interp(fuel, self.fuel_grid, self.J_grid[:, i, j]) for j in range(3)], 1)
-                               for i in range(3)], 1)
-            a["Jinv"] = np.linalg.inv(a["J"])
-        mass, cg, J, Jinv = a["mass"], a["cg"], a["J"], a["Jinv"]
-        scale = float(effects.get("thrust_scale", {}).get("scale", 1.0))
-        thrust = a["thrust_N"] / self.n_engines * scale
-        ge = effects.get("ground_effect")
-        if ge and ge.get("gain", 0) > 0:
-            thrust = thrust * (1 + ge["gain"] * np.exp(-np.maximum(0.0, self.height) / ge["height_scale_m"]))
-        mis = np.asarray(effects.get("thrust_misalignment", {}).get("angle_rad", [0.0, 0.0]), float)
-        R_mis = _rot_z(np.float64(mis[1])) @ _rot_y(np.float64(mis[0]))
-        comp = "mount_compliance" in effects
-        if comp:
-            mc = effects["mount_compliance"]
-            ax = self._flex(a, float(mc["natural_freq_hz"]), float(mc["damping_ratio"]))
-        else:
-            ax = np.stack([a["thrust_axis_x_rad"], a["thrust_axis_y_rad"], a["thrust_axis_z_rad"]], 1)
-        R_g = R_mis[None] @ _rot_z(ax[:, 2]) @ _rot_y(ax[:, 1])
-        local = np.stack([np.cos(ax[:, 0]), np.zeros(n), -np.sin(ax[:, 0])], 1)
-        off = np.asarray(effects.get("cg_offset", {}).get("offset_m", [0.0, 0.0, 0.0]), float)
-        cg = cg + off
-        F = np.zeros((n, 3))
-        M = np.zeros((n, 3))
-        for k in range(self.n_engines):
-            d = np.einsum("nij,nj->ni", R_g, np.einsum("ij,nj->ni", self.eng_install[k], local))
-            f = thrust[:, None] * d
-            F += f
-            M += np.cross(self.eng_pos[k] - cg, f)
-        cda = np.asarray(effects.get("aero_drag", {}).get("cda_body_m2", self.cda0), float)
-        vb = np.einsum("nji,nj->ni", self.R, self.vel)
-        drag = -0.5 * self.rho * cda * vb * np.linalg.norm(vb, axis=1, keepdims=True)  # |v_a| v_a,i
-        F += drag
-        M += np.cross(self.cop - cg, drag)
+        """Specific force, angular acceleration (and the servo reaction's h_g) at the IMU instants."""
+        chain = self._chain(effects)
+        # the fuel burnt since t = 0 under the model's fuel flow (which does not depend on the fuel left)
+        f1 = self._forces(effects, chain, np.full(len(self.t), self.fuel0))
+        flow = f1["fuel_flow_kg_s"]
+        tt = np.concatenate([[0.0], self.t])
+        ff = np.concatenate([[flow[0]], flow])
+        burnt = np.concatenate([[0.0], np.cumsum(0.5 * (ff[1:] + ff[:-1]) * np.diff(tt))])[1:]
+        f = self._forces(effects, chain, np.maximum(self.fuel0 - burnt, 0.0))
+        Jinv = np.linalg.inv(f["inertia_kgm2"].reshape(-1, 3, 3))
+        h_g = f["servo_reaction_momentum_body_Nms"] if "servo_reaction_torque" in effects else None
+        alpha = f["angular_acceleration_body_rad_s2"]
+        if h_g is not None:
+            # the -J^-1 (dh_g/dt)_body part is integrated exactly (as -J^-1 dh_g) in the gyro residual
+            alpha = alpha + np.einsum("nij,nj->ni", Jinv, f["servo_reaction_momentum_rate_body_Nm"])
         bias = np.asarray(effects.get("gyro_bias", {}).get("bias_rad_s", [0.0, 0.0, 0.0]), float)
-        w = self.gyro - bias
-        Jw = np.einsum("nij,nj->ni", J, w)
-        # Servo reaction torque (measured-data.md, servo_reaction_torque), only where the
-        # vehicle lists the effect: -(d h_g/dt)_body - w x h_g. The first part enters the
-        # integrated residual as -J^-1 dh_g (the gimbal accelerations are not measured).
-        h_g = None
-        sr = effects.get("servo_reaction_torque")
-        if sr is not None:
-            g = np.stack([a["gimbal_x_rad"], a["gimbal_y_rad"], a["gimbal_z_rad"]], 1)
-            gr = np.stack([a["gimbal_rate_x_rad_s"], a["gimbal_rate_y_rad_s"], a["gimbal_rate_z_rad_s"]], 1)
-            Rz = _rot_z(g[:, 2])
-            a_y = Rz @ np.array([0.0, 1.0, 0.0])
-            a_x = np.einsum("nij,j->ni", Rz @ _rot_y(g[:, 1]), self.eng_y.sum(axis=0))
-            h_g = float(sr["inertia_scale"]) * (self.Je * gr[:, :1] * a_x + self.Jg * gr[:, 1:2] * a_y
-                                                 + self.Jg * gr[:, 2:3] * np.array([0.0, 0.0, 1.0]))
-            M = M - np.cross(w, h_g)
-        alpha = np.einsum("nij,nj->ni", Jinv, M - np.cross(w, Jw))
-        return {"specific_force": F / mass[:, None], "alpha": alpha, "Jinv": Jinv, "h_g": h_g,
-                "bias": bias, "act": a}
+        return {"specific_force": f["specific_force_body_m_s2"], "alpha": alpha, "Jinv": Jinv, "h_g": h_g,
+                "bias": bias, "chain": chain, "height": f["height_m"]}
 
     def _residuals(self, effects):
+        from vtvl import _core
         m = self.model(effects)
         out = {}
         if self.has_accel:
@@ -572,10 +607,11 @@ class FlightProblem(Problem):
                 means = np.bincount(self.att_win, e[:, k]) / np.maximum(1, np.bincount(self.att_win))
                 out[f"att_{a}_rad"] = e[:, k] - means[self.att_win]
         if self.has_enc:
-            act = m["act"]
+            cols = list(_core.plant_actuator_columns)
             for k, c in enumerate(MEAS_GIMBAL):
                 te, ye = self.enc[c]
-                out[c] = ye - _interp(act["truth_t"], act["truth_gimbal"][:, k], te)
+                j = cols.index(f"gimbal_{'xyz'[k]}_rad")
+                out[c] = ye - m["chain"][np.searchsorted(self.t_chain, te), j]
         return out
 
     def conditions(self):

@@ -110,6 +110,9 @@ LIBRARY: dict[str, Candidate] = {c.name: c for c in [
     Candidate("thrust_misalignment", (_p("angle_rad", 2, -0.1, 0.1, 0.0),), ("flight",),
               scored=(("angle_rad", (0, 1)),), tolerance="20 % of the largest",
               description="the thrust axis is tilted about body y and z at zero gimbal"),
+    Candidate("servo_reaction_torque", (_p("inertia_scale", 1, 0.0, 5.0, 1.0),), ("flight",),
+              scored=(("inertia_scale", (0,)),), tolerance="20 %",
+              description="the body feels the reaction of the gimbal assembly's angular momentum"),
 ]}
 
 # Candidates whose parameters change the actuator chains the plant replays

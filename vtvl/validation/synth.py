@@ -5,7 +5,8 @@
     thrust_bench  one engine's load cell under throttle steps and ramps
     flight        a closed-loop flight (the controller of a scenario label,
                   `I` by default: the NMPC) with the effects in the plant; no wind
-                  and no Monte Carlo CG offset unless asked for
+                  and no Monte Carlo CG offset unless asked for; optionally a
+                  gimbal multisine added to the commands (`excite_rad`, per axis)
 
 The log's sidecar names the model vehicle (without the hidden effects); the
 hidden effects are recorded under the extra sidecar key `synthetic`, which
@@ -112,7 +113,10 @@ FAST_WAYPOINTS = [(0.0, [0, 0, 0]), (1.0, [0, -1, -3]), (5.0, [0, 0, -3]), (8.0,
 # Hops near the ground (the CG starts 0.4 m above the feet: -0.3 m puts the feet 0.3 m up).
 LOW_WAYPOINTS = [(0.0, [0, 0, 0]), (1.0, [0, 0, -0.3]), (5.0, [0, 0, -0.3]), (7.0, [0, 0, -1.5]),
                  (10.0, [0, 0, -1.5]), (12.0, [0, 0, -0.5]), (40.0, [0, 0, -0.5])]
-PROFILES = {"fast": FAST_WAYPOINTS, "low": LOW_WAYPOINTS}
+# A hover at 2 m (for gimbal excitation: the servo reaction, compliance and backlash stand out).
+HOVER_WAYPOINTS = [(0.0, [0, 0, 0]), (1.5, [0, 0, -2.0]), (60.0, [0, 0, -2.0])]
+PROFILES = {"fast": FAST_WAYPOINTS, "low": LOW_WAYPOINTS, "hover": HOVER_WAYPOINTS}
+EXCITATION_START_S = 3.0  # the gimbal multisine starts once the vehicle hovers
 
 
 def flight_scenario(profile: str = "paper", cg_bounds=(0.0, 0.0, 0.0)) -> dict:
@@ -122,7 +126,7 @@ def flight_scenario(profile: str = "paper", cg_bounds=(0.0, 0.0, 0.0)) -> dict:
     if profile in PROFILES:
         sc["reference"]["waypoints"] = [{"t_s": t, "position_ned_m": p} for t, p in PROFILES[profile]]
     elif profile != "paper":
-        raise ValueError(f"flight profile must be one of paper, fast, low, got {profile!r}")
+        raise ValueError(f"flight profile must be one of paper, {', '.join(PROFILES)}, got {profile!r}")
     return sc
 
 
@@ -134,7 +138,7 @@ def _vehicle_doc(vehicle) -> dict:
 
 def synth_frame(kind: str, hidden: dict, seed: int = 0, vehicle=None, duration_s: float | None = None,
                 controller: str = "I", estimator: str = "truth", profile: str = "paper",
-                wind: bool = False, post=None) -> tuple[pd.DataFrame, dict]:
+                wind: bool = False, post=None, excite_rad=None) -> tuple[pd.DataFrame, dict]:
     """(samples in the kind's columns, sidecar extras) of a synthetic log."""
     import vtvl
     doc = _vehicle_doc(vehicle)
@@ -155,10 +159,17 @@ def synth_frame(kind: str, hidden: dict, seed: int = 0, vehicle=None, duration_s
         sc = flight_scenario(profile)
         if duration_s:
             sc["duration_s"] = float(duration_s)
-        # The profile flown as the paper flies it (paper_compat: engines on, no ground after the
-        # start): a flight log's comparison window is lift-off to first contact anyway.
+        # The profile flown as the paper flies it (paper_compat: engines on, no ground contact model,
+        # so the leg switches read 0 throughout and the comparison window starts by the altimeter):
+        # a flight log's comparison window is lift-off to first contact anyway. The plant's landing
+        # surface is drawn per seed within the scenario's bound of the pad's height; once clear of the
+        # pad the altimeter and the ground effect see it (vtvl.validation.height finds it).
+        opts = {}
+        if excite_rad is not None:  # a gimbal multisine on the commands (closed_loop.hpp), from EXCITATION_START_S
+            opts = {"gimbal_excitation_rad": np.asarray(excite_rad, float),
+                    "gimbal_excitation_start_s": EXCITATION_START_S}
         run = vtvl.simulate(controller, seeds=[seed], vehicle=truth_doc, scenario_file=sc, estimator=estimator,
-                            keep_sensors=True, wind=wind, landing_mode="paper_compat")
+                            keep_sensors=True, wind=wind, landing_mode="paper_compat", **opts)
         df = run.sensor_logs[seed]
         extra["initial_state"] = {k: v for k, v in sc["initial_state"].items() if k != "quaternion_note"}
         extra["metrics"] = {k: run.runs[0]["metrics"][k] for k in ("stable", "landing_error_xy_m", "max_tilt_deg")}
@@ -173,14 +184,17 @@ def synth_frame(kind: str, hidden: dict, seed: int = 0, vehicle=None, duration_s
 
 def synth_log(kind: str, out: str | Path, hidden: dict | None = None, seed: int = 0, vehicle=None,
               duration_s: float | None = None, controller: str = "I", estimator: str = "truth",
-              profile: str = "paper", wind: bool = False, fmt: str = "csv", post=None) -> tuple[Path, Path]:
+              profile: str = "paper", wind: bool = False, fmt: str = "csv", post=None,
+              excite_rad=None) -> tuple[Path, Path]:
     """Write OUT.csv (or .parquet) + OUT.json: a log of `kind` with the `hidden` effects in the plant."""
     from vtvl.files import default_path
     hidden = hidden or {}
-    df, extra = synth_frame(kind, hidden, seed, vehicle, duration_s, controller, estimator, profile, wind, post)
+    df, extra = synth_frame(kind, hidden, seed, vehicle, duration_s, controller, estimator, profile, wind, post,
+                            excite_rad)
     vref = Path(vehicle) if isinstance(vehicle, (str, Path)) else (vehicle if vehicle is not None else default_path("vehicle"))
     desc = (f"synthetic {kind} log from the vtvl high-fidelity plant, seed {seed}"
             + (f", controller {controller}" if kind == "flight" else "")
+            + (f", gimbal excitation {list(excite_rad)} rad" if kind == "flight" and excite_rad is not None else "")
             + (f"; hidden effects: {json.dumps(hidden)}" if hidden else "; no hidden effect"))
     init = extra.pop("initial_state", None)
     meta = {"synthetic": {"hidden_effects": hidden, "seed": seed, **extra}}

@@ -46,23 +46,23 @@ def discrepancy(log_path, out_dir=None, progress=None, max_effects: int = 4) -> 
     else:
         sr = SearchResult(base, [], [], [])
     res1 = problem.residuals(sr.effects)
-    gap_after = gap(problem, res1)
+    sig1 = significant_channels(problem, res1) if sig0 else {}
     if not sig0:
         verdict = "no significant discrepancy"
-    elif not sr.accepted:
+    elif not sr.accepted or sig1:
+        # No candidate set brings the model within the noise on the held-out samples: the
+        # disagreement is structural. What the candidates absorbed is reported beside, not as the cause.
         verdict = "unexplained"
-    elif significant_channels(problem, res1):
-        verdict = "partly explained"
     else:
         verdict = "explained"
-    effects = []
+    named = []
     for a in sr.accepted:
         step = next((s for s in sr.steps if s.accepted is not None and s.accepted.name == a.name), None)
         runner = None
         if step is not None:
             others = [r for r in step.ranked if r.name != a.name]
             runner = others[0] if others else None
-        effects.append({"name": a.name, "parameters": a.effect,
+        named.append({"name": a.name, "parameters": a.effect,
                         "evidence": {"criterion": CRITERION, "score": float(a.score),
                                      "runner_up": runner.name if runner else None,
                                      "runner_up_score": float(runner.score) if runner else None,
@@ -71,8 +71,13 @@ def discrepancy(log_path, out_dir=None, progress=None, max_effects: int = 4) -> 
                                      "threshold": float(step.threshold) if step else None,
                                      "candidates_tried": len(step.ranked) if step else 0}})
     updated = copy.deepcopy(log.vehicle)
-    if sr.effects:
-        updated["effects"] = copy.deepcopy(sr.effects)
+    if verdict == "explained":
+        effects, gap_after = named, gap(problem, res1)
+        if sr.effects:
+            updated["effects"] = copy.deepcopy(sr.effects)
+    else:  # the model stays as it was
+        effects, gap_after = [], gap_before
+        res1 = res0
     report = {
         "schema": REPORT_SCHEMA,
         "log": log.name,
@@ -83,6 +88,26 @@ def discrepancy(log_path, out_dir=None, progress=None, max_effects: int = 4) -> 
         "updated_vehicle": "vehicle.updated.json",
         "verdict": verdict,
     }
+    if getattr(problem, "window", None) is not None:
+        report["comparison_window"] = dict(problem.window)
+    if verdict == "unexplained":
+        tried = []
+        for i, s in enumerate(sr.steps):
+            for f in s.ranked:
+                tried.append({"step": i + 1, "name": f.name, "parameters": f.effect, "score": float(f.score),
+                              "heldout_chi2_drop": float(f.drop),
+                              "explained_fraction_of_excess": float(f.explained_fraction),
+                              "significant": bool(f.significant)})
+        partial_res = problem.residuals(sr.effects)
+        report["unexplained"] = {
+            "note": ("no candidate set of the library brings the model within the sensor noise on the held-out "
+                     "samples; the residual sits in the channels and windows below"),
+            "channels": {k: float(v) for k, v in (sig1 or sig0).items()},
+            "where": where(problem, partial_res) if named else report["where"],
+            "candidates_tried": tried,
+            "partial_effects": named,
+            "gap_with_partial_effects": gap(problem, partial_res) if named else gap_before,
+        }
     result = DiscrepancyResult(report, updated, log, sr, res0, res1, problem)
     if out_dir is not None:
         write_outputs(result, Path(out_dir))
