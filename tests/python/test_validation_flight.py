@@ -46,6 +46,8 @@ CASES = [
     ("outside-gyro-vibration", {}, True, 26, 14.0, "hover", EXCITE, True),
     ("backlash+thrust-scale", {"gimbal_backlash": {"half_width_rad": [0.01, 0.03, 0.03]},
                                "thrust_scale": {"scale": 0.93}}, False, 28, 14.0, "hover", EXCITE_XYZ, True),
+    ("cg-offset+thrust-scale", {"cg_offset": {"offset_m": [0.0, 0.015, -0.01]}, "thrust_scale": {"scale": 0.95}},
+     False, 27, 14.0, "hover", EXCITE, False),
     ("compliance-excited", {"mount_compliance": {"natural_freq_hz": 6.0, "damping_ratio": 0.2}}, False, 29, 14.0,
      "hover", EXCITE, False),
 ]

@@ -264,4 +264,55 @@ def search(problem: Problem, max_effects: int = 4, progress=None, candidates=Non
                 fr.score, fr.drop, fr.significant, fr.explained_fraction = a.score, a.drop, True, a.explained_fraction
                 accepted[i] = fr
                 effects[a.name] = fr.effect
+            refit_jointly(problem, accepted, effects)
     return SearchResult(effects, accepted, steps, [c.name for c in pool])
+
+
+def refit_jointly(problem: Problem, accepted: list[FitResult], effects: dict, maxeval: int = 120) -> None:
+    """All accepted smooth (NLopt) candidates refitted together, from their current values.
+
+    One refit of each in turn leaves correlated parameters where the other left them (a CG
+    offset along x and a thrust scale both set the gimbal's moment arm times the thrust); a joint
+    BOBYQA from that point moves them together. Updates `accepted` and `effects` in place."""
+    import nlopt
+    idx = [i for i, a in enumerate(accepted) if LIBRARY[a.name].method != "grid"]
+    if len(idx) < 2:
+        return
+    cands = [LIBRARY[accepted[i].name] for i in idx]
+    scaled = [_Scaled(c) for c in cands]
+    sizes = [c.n_free for c in cands]
+    cuts = np.cumsum([0] + sizes)
+
+    def with_z(z):
+        e = dict(effects)
+        for c, sc, a, b in zip(cands, scaled, cuts[:-1], cuts[1:]):
+            e[c.name] = c.to_effect(sc.to_x(z[a:b]))
+        return e
+
+    cost = lambda z: total_chi2(problem, problem.residuals(with_z(z)), "fit")[0]
+    z0 = np.concatenate([sc.to_z(c.from_effect(effects[c.name])) for c, sc in zip(cands, scaled)])
+    k = len(z0)
+    f0 = cost(z0)
+    opt = nlopt.opt(nlopt.LN_BOBYQA, k)
+    opt.set_lower_bounds(np.zeros(k))
+    opt.set_upper_bounds(np.ones(k))
+    opt.set_min_objective(lambda z, grad: cost(z))
+    opt.set_xtol_abs(1e-5)
+    opt.set_ftol_rel(1e-10)
+    opt.set_maxeval(maxeval)
+    opt.set_initial_step(0.01)
+    try:
+        z = opt.optimize(np.clip(z0, 0, 1))
+        f = opt.last_optimum_value()
+    except (nlopt.RoundoffLimited, RuntimeError, ValueError):
+        return
+    if not f < f0:
+        return
+    e = with_z(z)
+    res = problem.residuals(e)
+    c_hold, n_hold = total_chi2(problem, res, "hold")
+    for i, c in zip(idx, cands):
+        a = accepted[i]
+        effects[c.name] = e[c.name]
+        accepted[i] = FitResult(a.name, e[c.name], f, c_hold, n_hold, a.evaluations, a.score, a.drop, True,
+                                a.explained_fraction)
