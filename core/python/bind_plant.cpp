@@ -105,6 +105,24 @@ std::vector<bool> flags_arg(const std::optional<CArray>& a, const char* name, lo
   return out;
 }
 
+// The rows of a whole-log call at plant states: the states (N, px::n), the
+// wind (N, 3; none: calm) and the engine switch (N; none: on), shapes checked.
+struct LogRows {
+  Eigen::Map<const RowMatX> X;
+  Eigen::Map<const RowMatX> W;
+  std::vector<bool> on;
+  long n() const { return X.rows(); }
+  Vec3 wind(long k) const { return W.rows() ? Vec3(W.row(k).transpose()) : Vec3::Zero(); }
+  bool engine_on(long k) const { return on.empty() || on[static_cast<size_t>(k)]; }
+};
+LogRows log_rows(const CArray& states_a, const std::optional<CArray>& wind_a, const std::optional<CArray>& engine_on_a) {
+  const auto X = matrix_arg(states_a, "states", px::n);
+  const long n = X.rows();
+  const auto W = wind_a ? matrix_arg(*wind_a, "wind", 3) : Eigen::Map<const RowMatX>(nullptr, 0, 3);
+  if (wind_a && W.rows() != n) throw nb::value_error("wind must have one row per row of states");
+  return LogRows{X, W, flags_arg(engine_on_a, "engine_on", n)};
+}
+
 // Eq. 5 (vtvl/throttle_map.hpp) applied to a float or every entry of an array.
 nb::object map_array(const nb::object& v, double (*f)(double, double), double ke) {
   if (nb::isinstance<nb::float_>(v) || nb::isinstance<nb::int_>(v)) return nb::cast(f(ke, nb::cast<double>(v)));
@@ -291,12 +309,8 @@ void bind_plant(nb::module_& m) {
         if (frame != "ecef" && frame != "ned")
           throw nb::value_error(("frame must be \"ecef\" or \"ned\", got \"" + frame + "\"").c_str());
         const bool ned = frame == "ned";
-        const auto X = matrix_arg(states_a, "states", px::n);
-        const long n = X.rows();
-        const bool has_wind = wind_a.has_value();
-        const auto W = has_wind ? matrix_arg(*wind_a, "wind", 3) : Eigen::Map<const RowMatX>(nullptr, 0, 3);
-        if (has_wind && W.rows() != n) throw nb::value_error("wind must have one row per row of states");
-        const std::vector<bool> on = flags_arg(engine_on_a, "engine_on", n);
+        const LogRows rows = log_rows(states_a, wind_a, engine_on_a);
+        const long n = rows.n();
         const int feet = static_cast<int>(v.landing_gear.feet_body_m.size());
         RowMatX F(n, 3), M(n, 3), C(n, 3), CM(n, 3), FN(n, feet), S(n, 5), A(n, 3), SF(n, 3), H(n, 3), HD(n, 3),
             JJ(n, 9);
@@ -305,13 +319,12 @@ void bind_plant(nb::module_& m) {
           const Plant p(v, s, cfg, 0);
           const Mat3 R_ne = p.frame().R_ned_to_ecef;
           for (long k = 0; k < n; ++k) {
-            VecX x = X.row(k).transpose();
+            VecX x = rows.X.row(k).transpose();
             if (ned) {  // the dr and v blocks hold the NED position from the site and the NED velocity
               x.segment<3>(px::dr) = R_ne * Vec3(x.segment<3>(px::dr));
               x.segment<3>(px::v) = R_ne * Vec3(x.segment<3>(px::v));
             }
-            const Vec3 w = has_wind ? Vec3(W.row(k).transpose()) : Vec3::Zero();
-            const PlantForces f = p.forces_at(x, w, on.empty() || on[static_cast<size_t>(k)]);
+            const PlantForces f = p.forces_at(x, rows.wind(k), rows.engine_on(k));
             F.row(k) = f.force_body.transpose();
             M.row(k) = f.moment_body.transpose();
             C.row(k) = f.contact_ned.transpose();
@@ -360,12 +373,8 @@ void bind_plant(nb::module_& m) {
         const VehicleParams v = parse_vehicle_json(vehicle_json, "<vehicle>");
         const ScenarioParams s = parse_scenario_json(scenario_json, "<scenario>");
         const PlantConfig cfg = config_from(v, plant, options);
-        const auto X = matrix_arg(states_a, "states", px::n);
-        const long n = X.rows();
-        const bool has_wind = wind_a.has_value();
-        const auto W = has_wind ? matrix_arg(*wind_a, "wind", 3) : Eigen::Map<const RowMatX>(nullptr, 0, 3);
-        if (has_wind && W.rows() != n) throw nb::value_error("wind must have one row per row of states");
-        const std::vector<bool> on = flags_arg(engine_on_a, "engine_on", n);
+        const LogRows rows = log_rows(states_a, wind_a, engine_on_a);
+        const long n = rows.n();
         const int feet = static_cast<int>(v.landing_gear.feet_body_m.size());
         RowMatX G(n, 3), A(n, 3), E(n, 3), Q(n, 4), P(n, 3), V(n, 3), L(n, feet);
         Eigen::VectorXd LC(n), ALT(n), FLAG(n);
@@ -373,9 +382,7 @@ void bind_plant(nb::module_& m) {
           nb::gil_scoped_release release;
           const Plant p(v, s, cfg, 0);
           for (long k = 0; k < n; ++k) {
-            const VecX x = X.row(k).transpose();
-            const Vec3 w = has_wind ? Vec3(W.row(k).transpose()) : Vec3::Zero();
-            const PlantSensorReadings r = p.sensors_at(x, w, on.empty() || on[static_cast<size_t>(k)]);
+            const PlantSensorReadings r = p.sensors_at(rows.X.row(k).transpose(), rows.wind(k), rows.engine_on(k));
             G.row(k) = r.gyro_rad_s.transpose();
             A.row(k) = r.accel_m_s2.transpose();
             E.row(k) = r.encoder_rad.transpose();

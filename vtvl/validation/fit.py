@@ -40,6 +40,25 @@ class FitResult:
     explained_fraction: float = 0.0
 
 
+def bobyqa_unit_box(f, z0, maxeval: int, xtol: float, ftol: float, step: float):
+    """BOBYQA on the unit box from z0 (clipped into it): (z, f(z)), or None when NLopt gives up."""
+    import nlopt
+    k = len(z0)
+    opt = nlopt.opt(nlopt.LN_BOBYQA, k)
+    opt.set_lower_bounds(np.zeros(k))
+    opt.set_upper_bounds(np.ones(k))
+    opt.set_min_objective(lambda z, grad: f(z))
+    opt.set_xtol_abs(xtol)
+    opt.set_ftol_rel(ftol)
+    opt.set_maxeval(maxeval)
+    opt.set_initial_step(step)
+    try:
+        z = opt.optimize(np.clip(z0, 0, 1))
+        return z, opt.last_optimum_value()
+    except (nlopt.RoundoffLimited, RuntimeError, ValueError):
+        return None
+
+
 def total_chi2(problem: Problem, res: dict, which: str, channels=None) -> tuple[float, int]:
     per = chi2_per_channel(problem, res, which)
     if channels is not None:
@@ -185,19 +204,10 @@ def _nlopt_fit(problem, cand, effects, cost, maxeval):
         starts.append(grid[int(np.argmin(fg))])
     best_z, best_f = starts[0], fz(starts[0])
     for z0 in starts:
-        opt = nlopt.opt(nlopt.LN_BOBYQA, k)
-        opt.set_lower_bounds(np.zeros(k))
-        opt.set_upper_bounds(np.ones(k))
-        opt.set_min_objective(lambda z, grad: fz(z))
-        opt.set_xtol_abs(1e-4)
-        opt.set_ftol_rel(1e-9)
-        opt.set_maxeval(maxeval)
-        opt.set_initial_step(0.1)
-        try:
-            z = opt.optimize(np.clip(z0, 0, 1))
-            f = opt.last_optimum_value()
-        except (nlopt.RoundoffLimited, RuntimeError, ValueError):
+        found = bobyqa_unit_box(fz, z0, maxeval, xtol=1e-4, ftol=1e-9, step=0.1)
+        if found is None:
             continue
+        z, f = found
         if f < best_f:
             best_z, best_f = z, f
     return sc.to_x(best_z)
@@ -293,19 +303,10 @@ def refit_jointly(problem: Problem, accepted: list[FitResult], effects: dict, ma
     z0 = np.concatenate([sc.to_z(c.from_effect(effects[c.name])) for c, sc in zip(cands, scaled)])
     k = len(z0)
     f0 = cost(z0)
-    opt = nlopt.opt(nlopt.LN_BOBYQA, k)
-    opt.set_lower_bounds(np.zeros(k))
-    opt.set_upper_bounds(np.ones(k))
-    opt.set_min_objective(lambda z, grad: cost(z))
-    opt.set_xtol_abs(1e-5)
-    opt.set_ftol_rel(1e-10)
-    opt.set_maxeval(maxeval)
-    opt.set_initial_step(0.01)
-    try:
-        z = opt.optimize(np.clip(z0, 0, 1))
-        f = opt.last_optimum_value()
-    except (nlopt.RoundoffLimited, RuntimeError, ValueError):
+    found = bobyqa_unit_box(cost, z0, maxeval, xtol=1e-5, ftol=1e-10, step=0.01)
+    if found is None:
         return
+    z, f = found
     if not f < f0:
         return
     e = with_z(z)
