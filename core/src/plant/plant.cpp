@@ -386,7 +386,7 @@ PlantForces Plant::forces_at(const VecX& x, const Vec3& wind_ned_m_s, bool engin
   if (cfg_.servo_reaction_torque) {
     VecX dxa = VecX::Zero(px::n);
     const Vec3 acc = plant_parts::actuator_derivatives(
-        cfg_, plant_parts::actuator_input(impl_->vehicle, impl_->u_held, 0.0, engine_on), x, dxa);
+        cfg_, plant_parts::actuator_input(impl_->vehicle, cfg_, impl_->u_held, 0.0, engine_on), x, dxa);
     const ServoReaction r = servo_reaction(*impl_, cfg_, x, acc);
     fr.servo_reaction_momentum_body = r.h;
     fr.servo_reaction_momentum_rate_body = r.h_dot;
