@@ -230,7 +230,12 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
     M.reason = o.str();
   };
   State x_est = x0;
-  double throttle_at_touchdown = 0;  // the mission's ramp starts here (mission_command below)
+  double throttle_at_touchdown = 0;  // the mission's ramp starts here
+  // What the mission makes of a throttle command at t: from touchdown on it ramps
+  // from its touchdown value to idle (0: the plant holds a running engine at idle).
+  auto mission_throttle = [&](double t, double u) {
+    return mission && mission->throttle_idle() ? throttle_at_touchdown * mission->throttle_fraction(t) : u;
+  };
   auto record = [&](const PlantTruth& t, double ctrl_mass) {
     const Vec3 ref = scenario.reference.position(t.t_s);
     const Vec3 pl = tracked(t.t_s);
@@ -240,10 +245,8 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
                           t.q_body_to_ned(2), t.q_body_to_ned(3), t.omega_body_rad_s(0), t.omega_body_rad_s(1),
                           t.omega_body_rad_s(2), t.gimbal_rad(0), t.gimbal_rad(1), t.gimbal_rad(2), t.thrust_axis_rad(0),
                           t.thrust_axis_rad(1), t.thrust_axis_rad(2), t.thrust_total_N, t.fuel_kg, ref(0), ref(1), ref(2),
-                          u_applied(0), u_applied(1), u_applied(2),
-                          mission && mission->throttle_idle()
-                              ? throttle_at_touchdown * mission->throttle_fraction(t.t_s)
-                              : u_applied(3), x_est(ix::pos), x_est(ix::pos + 1),
+                          u_applied(0), u_applied(1), u_applied(2), mission_throttle(t.t_s, u_applied(3)),
+                          x_est(ix::pos), x_est(ix::pos + 1),
                           x_est(ix::pos + 2), x_est(ix::vel), x_est(ix::vel + 1), x_est(ix::vel + 2), t.wind_ned_m_s(0),
                           t.wind_ned_m_s(1), t.wind_ned_m_s(2), tilt, t.on_ground ? 1.0 : 0.0, ctrl_mass, pl(0), pl(1),
                           pl(2), mission ? static_cast<double>(static_cast<int>(mission->phase())) : -1.0,
@@ -313,10 +316,8 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
     res.engine_on_times_s.push_back(0.0);
     res.engine_on_states.push_back(true);
   }
-  // What the mission makes of a command: from touchdown on the throttle ramps
-  // from its touchdown value to idle (0: the plant holds a running engine at idle).
   auto mission_command = [&](Input u) {
-    if (mission && mission->throttle_idle()) u(iu::throttle) = throttle_at_touchdown * mission->throttle_fraction(plant.time_s());
+    u(iu::throttle) = mission_throttle(plant.time_s(), u(iu::throttle));
     return u;
   };
   for (int k = 0; k < n_steps && !aborted; ++k) {
