@@ -83,9 +83,26 @@ class _Report(HTMLParser):
         self.text.append(data)
 
 
+def _logged_ids(log: Path, sid: int) -> set:
+    """The event ids lcm-logger has written so far for the study (a record still being written is left out)."""
+    import lcm
+    from vtvl.progress_lcm import decode_event
+    ids = set()
+    if not log.exists():
+        return ids
+    try:
+        for ev in lcm.EventLog(str(log), "r"):
+            if ev.channel == f"VTVL_STUDY_{sid}":
+                ids.add(decode_event(ev.data)["event_id"])
+    except Exception:  # noqa: BLE001 - the file's last record may be incomplete while the logger runs
+        pass
+    return ids
+
+
 def test_submit_follow_sse_download_csv_and_report(cluster, tmp_path):
     log = tmp_path / "progress.lcmlog"
-    logger = subprocess.Popen(["lcm-logger", f"--lcm-url={LCM_URL}", "-c", "VTVL_STUDY_.*", "-f", str(log)],
+    logger = subprocess.Popen(["lcm-logger", f"--lcm-url={LCM_URL}", "-c", "VTVL_STUDY_.*", "--flush-interval=20",
+                               "-f", str(log)],
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         cluster.start_service()
@@ -101,6 +118,11 @@ def test_submit_follow_sse_download_csv_and_report(cluster, tmp_path):
         workers = [cluster.start_worker(f"w{i}", SLOW) for i in range(2)]
         reader.join(300)
         assert not reader.is_alive()
+        # lcm-logger is a subscriber of its own: it may still be writing the last messages when the SSE stream
+        # ends, so stop it only once every relayed event is in its file (a hang guard, not a measurement)
+        relayed_ids = {e["id"] for e in events if isinstance(e["data"], dict) and e["data"].get("published_utime")}
+        wait_for(lambda: relayed_ids <= _logged_ids(log, sid), timeout_s=30,
+                 what="lcm-logger to write every event the SSE stream relayed")
     finally:
         logger.send_signal(2)
         logger.wait(10)

@@ -181,7 +181,8 @@ class Profile:
         self.t_up = p.get("t_takeoff", 0.6)
         self.h = p.get("hover_height_m", 1.5)
         self.low = p.get("low_hover")  # (height, duration) near the ground before the climb
-        self.t_hover_end = p["duration_s"] - self.h / p.get("descent_m_s", 0.4) - 1.0
+        # the descent starts so that the reference reaches the ground landing_margin_s before the log ends
+        self.t_hover_end = p["duration_s"] - self.h / p.get("descent_m_s", 0.4) - p.get("landing_margin_s", 1.0)
 
     def ref(self, t):
         p = self.p
@@ -196,7 +197,7 @@ class Profile:
             h, dh = self.h * s, self.h * ds
         if t > self.t_hover_end:
             rate = p.get("descent_m_s", 0.4)
-            h, dh = max(self.h - rate * (t - self.t_hover_end), -0.3), -rate
+            h, dh = max(self.h - rate * (t - self.t_hover_end), p.get("ref_floor_m", -0.3)), -rate
         north, vn = 0.0, 0.0
         for (ta, tb, dist) in p.get("moves", []):
             s, ds = smooth_step(t, ta, tb)
@@ -381,7 +382,10 @@ def simulate_flight(case, veh):
                 x[IV:IV + 3] = 0.0  # held by the ground from here (outside the compared window)
                 x[IW:IW + 3] = r_bn.T @ veh.site["omega_earth_ned"]
     if t_touch is None:
-        raise RuntimeError(f"{case['name']}: no touchdown within {prof_p['duration_s']} s")
+        m, cg, _ = fl.mass(x[IFUEL])
+        hf = fl.feet_height(x, mdl.quat_to_dcm(x[IQ:IQ + 4]), cg)
+        raise RuntimeError(f"{case['name']}: no touchdown within {prof_p['duration_s']} s (feet {hf:.3f} m above "
+                           f"the ground, descending at {x[IV + 2]:.3f} m/s, throttle command {cmd[-1, 3]:.3f})")
     return fl, np.array(ts), np.array(xs), np.array(contact), cmd, t_lift, t_touch
 
 

@@ -122,14 +122,23 @@ def score(log_dir, names=None, vtvl=None, generate=False, out=sys.stdout):
     vtvl = Path(vtvl or REPO / ".venv" / "bin" / "vtvl")
     chosen = [cs.BY_NAME[n] for n in names] if names else cs.CASES
     rows = []
+    gen_failed = {}
     if generate:
         import gen
         for c in chosen:
             if not (log_dir / f"{c['name']}.csv").exists():
-                gen.write_case(c, log_dir)
+                try:
+                    gen.write_case(c, log_dir)
+                except RuntimeError as err:  # a case the generator cannot fly counts as wrong, the others still run
+                    gen_failed[c["name"]] = str(err)
     for c in chosen:
-        rep, dt, err = run_validate(vtvl, log_dir / f"{c['name']}.csv", log_dir / "reports" / c["name"])
-        if rep is None:
+        if c["name"] in gen_failed:
+            rep, dt, err = None, 0.0, []
+        else:
+            rep, dt, err = run_validate(vtvl, log_dir / f"{c['name']}.csv", log_dir / "reports" / c["name"])
+        if c["name"] in gen_failed:
+            ok, note, verdict, named = False, f"generation failed: {gen_failed[c['name']]}", "-", []
+        elif rep is None:
             ok, note, verdict, named = False, f"workflow failed: {err[0] if err else ''}", "-", []
         else:
             ok, note = judge(c, rep)
