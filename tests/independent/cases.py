@@ -10,6 +10,9 @@ of every effect anyway); score.py reports those apart.
 HOVER = {"duration_s": 20.0, "hover_height_m": 1.5}
 FAST = {"duration_s": 24.0, "hover_height_m": 2.0, "excite_gimbal_deg": 0.8,
         "moves": [(5.0, 7.0, 3.0), (8.0, 10.0, -3.0), (11.0, 13.0, 3.0), (14.0, 16.0, -3.0)]}
+# fast moves north and east in turn, so that the air flows along both body axes across the thrust axis (a drag
+# fit sees both areas; with north moves only one of them is seen)
+FAST_NE = {**FAST, "moves": [(5.0, 7.0, 3.0, 0), (8.0, 10.0, 3.0, 1), (11.0, 13.0, -3.0, 0), (14.0, 16.0, -3.0, 1)]}
 LOW = {"duration_s": 22.0, "hover_height_m": 1.5, "low_hover": (0.25, 5.0), "excite_window": (9.0, 15.0)}
 GIMBAL_BENCH = {"duration_s": 20.0}
 THRUST_BENCH = {"duration_s": 16.0}
@@ -49,7 +52,7 @@ CASES = [
           profile={**HOVER, "excite_throttle": 0.06}, listed=False),
     _case("flight_thrust_scale", "flight", 207, EXPLAINED, {"thrust_scale": {"scale": 0.95}}),
     _case("flight_aero_drag", "flight", 208, EXPLAINED, {"aero_drag": {"cda_body_m2": [0.014, 0.36, 0.36]}},
-          profile=FAST),
+          profile=FAST_NE, description="fast moves north and east"),
     _case("flight_cg_offset", "flight", 209, EXPLAINED, {"cg_offset": {"offset_m": [0.0, 0.012, -0.008]}}),
     _case("flight_gyro_bias", "flight", 210, EXPLAINED, {"gyro_bias": {"bias_rad_s": [0.004, -0.003, 0.002]}}),
     _case("flight_ground_effect", "flight", 211, EXPLAINED,

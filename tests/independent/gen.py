@@ -32,12 +32,23 @@ GIMBAL_COLS = ["cmd_gimbal_x_rad", "cmd_gimbal_y_rad", "cmd_gimbal_z_rad"]
 ENC_COLS = ["meas_gimbal_x_rad", "meas_gimbal_y_rad", "meas_gimbal_z_rad"]
 
 # state layout of the flight integration
-IQ, IW, IP, IV, IF, ID, IDD, IG, IT, ITD, IXI, IXID, IFUEL = 0, 4, 7, 10, 13, 17, 20, 23, 26, 29, 32, 33, 34
-NX = 35
+IQ, IW, IP, IV, IF, IM, IPL, IG, IGD, IT, ITD, IXI, IXID, IFUEL = 0, 4, 7, 10, 13, 17, 20, 23, 26, 29, 32, 35, 36, 37
+NX = 38
 
 
 class Actuators:
-    """Command filter -> (delay) -> eq. 10 servo (rate limit) -> backlash -> mount flex; eqs. 4-5 throttle."""
+    """Command filter -> servo motor (rate limit) -> backlash -> eq. 10 gimbal servo -> mount flex; eqs. 4-5 throttle.
+
+    The order of the gimbal chain: measured-data.md names the rate limit "the servo motor cannot turn faster than
+    this" and the backlash "play between servo motor and gimbal"; the eq. 10 second-order servo is the gimbal's
+    response to the gimbal side of the play (docs/validation.md states the chain so). This generator first put the
+    eq. 10 servo before the play (its output the "motor"); that reading disagreed with the project's on every
+    backlash and rate-limit log, bench and flight alike, and the contract's text did not decide between them (see
+    the #16 closing note). Without the rate limit the motor is the filtered command itself; with it, the motor
+    follows the filtered command, never faster than the limit, and catches up within MOTOR_CATCH_UP_S.
+    """
+
+    MOTOR_CATCH_UP_S = 0.002
 
     def __init__(self, veh, effects):
         self.veh, self.eff = veh, effects
@@ -57,41 +68,40 @@ class Actuators:
             self.flex = (2 * math.pi * c["natural_freq_hz"], c["damping_ratio"])
         self.delay = effects["throttle_delay"]["delay_s"] if "throttle_delay" in effects else 0.0
 
-    def gimbal_rates(self, filt, d, dd, g, th, thd):
-        """Derivatives of servo angle, servo rate, gimbal-side angle, thrust-axis angle and rate; servo accel."""
-        ddd = np.array([w * w * (filt[i] - d[i]) - 2 * z * w * dd[i] for i, (w, z) in enumerate(self.servo)])
-        d_dot = dd.copy()
-        if self.rate is not None:
-            for i in range(3):
-                if (dd[i] >= self.rate and ddd[i] > 0) or (dd[i] <= -self.rate and ddd[i] < 0):
-                    ddd[i] = 0.0
-                d_dot[i] = min(max(dd[i], -self.rate), self.rate)
-        if self.hw is not None:
-            g_dot = np.zeros(3)
-            for i in range(3):
-                gap = d[i] - g[i]
-                if (gap >= self.hw[i] and d_dot[i] > 0) or (gap <= -self.hw[i] and d_dot[i] < 0):
-                    g_dot[i] = d_dot[i]
+    def gimbal_rates(self, filt, filt_dot, m, pl, g, gd, th, thd):
+        """Derivatives of motor, play output, gimbal angle and rate, thrust-axis angle and rate (all 3-vectors)."""
+        if self.rate is None:
+            m_dot = filt_dot.copy()
         else:
-            g_dot = d_dot
+            m_dot = np.clip(filt_dot + (filt - m) / self.MOTOR_CATCH_UP_S, -self.rate, self.rate)
+        if self.hw is not None:
+            pl_dot = np.zeros(3)
+            for i in range(3):
+                gap = m[i] - pl[i]
+                if (gap >= self.hw[i] and m_dot[i] > 0) or (gap <= -self.hw[i] and m_dot[i] < 0):
+                    pl_dot[i] = m_dot[i]
+        else:
+            pl_dot = m_dot
+        gdd = np.array([w * w * (pl[i] - g[i]) - 2 * z * w * gd[i] for i, (w, z) in enumerate(self.servo)])
         if self.flex is not None:
             w, z = self.flex
             th_dot, thd_dot = thd.copy(), w * w * (g - th) - 2 * z * w * thd
         else:
-            th_dot, thd_dot = g_dot, np.zeros(3)
-        return d_dot, ddd, g_dot, th_dot, thd_dot
+            th_dot, thd_dot = gd.copy(), gdd
+        return m_dot, pl_dot, gd.copy(), gdd, th_dot, thd_dot
 
     def throttle_rates(self, sig_u, xi, xid):
         return xid, self.kc * (sig_u - mdl.effective_throttle(self.ke, xi)) - self.kc * xid
 
-    def project(self, x):
-        """Hold the play and the rate limit exactly after a step (the ODE keeps them only to its tolerance)."""
+    def project(self, x, im, ipl, ig=None, it=None):
+        """Hold the play exactly after a step (the ODE keeps it only to its tolerance); without the flex the thrust
+        axis is the gimbal (angles and rates at ig, it: 6 entries each)."""
         if self.hw is not None:
-            x[IG:IG + 3] = np.clip(x[IG:IG + 3], x[ID:ID + 3] - self.hw, x[ID:ID + 3] + self.hw)
-        if self.flex is None:
-            x[IT:IT + 3] = x[IG:IG + 3] if self.hw is not None else x[ID:ID + 3]
-        if self.rate is not None:
-            x[IDD:IDD + 3] = np.clip(x[IDD:IDD + 3], -self.rate, self.rate)
+            x[ipl:ipl + 3] = np.clip(x[ipl:ipl + 3], x[im:im + 3] - self.hw, x[im:im + 3] + self.hw)
+        else:
+            x[ipl:ipl + 3] = x[im:im + 3]
+        if self.flex is None and ig is not None:
+            x[it:it + 3], x[it + 3:it + 6] = x[ig:ig + 3], x[ig + 3:ig + 6]
 
 
 class Flight:
@@ -142,11 +152,12 @@ class Flight:
         a = self.act
         dx = np.zeros(NX)
         filt = u + (f_start - u) * math.exp(-(t - t_start) / self.veh.tau_cmd)
-        d, dd = x[ID:ID + 3], x[IDD:IDD + 3]
-        d_dot, ddd, g_dot, th_dot, thd_dot = a.gimbal_rates(filt[:3], d, dd, x[IG:IG + 3], x[IT:IT + 3],
-                                                           x[ITD:ITD + 3])
-        dx[ID:ID + 3], dx[IDD:IDD + 3], dx[IG:IG + 3], dx[IT:IT + 3], dx[ITD:ITD + 3] = d_dot, ddd, g_dot, th_dot, \
-            thd_dot
+        filt_dot = (u - filt) / self.veh.tau_cmd
+        g, gd = x[IG:IG + 3], x[IGD:IGD + 3]
+        m_dot, pl_dot, g_dot, gdd, th_dot, thd_dot = a.gimbal_rates(
+            filt[:3], filt_dot[:3], x[IM:IM + 3], x[IPL:IPL + 3], g, gd, x[IT:IT + 3], x[ITD:ITD + 3])
+        dx[IM:IM + 3], dx[IPL:IPL + 3], dx[IG:IG + 3], dx[IGD:IGD + 3] = m_dot, pl_dot, g_dot, gdd
+        dx[IT:IT + 3], dx[ITD:ITD + 3] = th_dot, thd_dot
         sig_u = min(max(filt[3], 0.0), 1.0)
         dx[IXI], dx[IXID] = a.throttle_rates(sig_u, x[IXI], x[IXID])
         sigma = mdl.effective_throttle(a.ke, x[IXI])
@@ -156,7 +167,7 @@ class Flight:
             return dx
         w = x[IW:IW + 3]
         if self.rts is not None:
-            mom = mom + mdl.reaction_torque(self.veh, self.rts, d, d_dot, ddd, w)
+            mom = mom + mdl.reaction_torque(self.veh, self.rts, g, gd, gdd, w)
         dx[IW:IW + 3] = mdl.rigid_body_rates(j, mom, w)
         dx[IQ:IQ + 4] = mdl.quaternion_rates(x[IQ:IQ + 4], w, r_bn, self.site)
         dx[IP:IP + 3] = x[IV:IV + 3]
@@ -198,11 +209,13 @@ class Profile:
         if t > self.t_hover_end:
             rate = p.get("descent_m_s", 0.4)
             h, dh = max(self.h - rate * (t - self.t_hover_end), p.get("ref_floor_m", -0.3)), -rate
-        north, vn = 0.0, 0.0
-        for (ta, tb, dist) in p.get("moves", []):
+        pos, vel = np.zeros(2), np.zeros(2)
+        for move in p.get("moves", []):  # (t_start, t_end, distance[, axis: 0 north (default), 1 east])
+            ta, tb, dist = move[:3]
+            axis = move[3] if len(move) > 3 else 0
             s, ds = smooth_step(t, ta, tb)
-            north, vn = north + dist * s, vn + dist * ds
-        return np.array([north, 0.0, -h]), np.array([vn, 0.0, -dh])
+            pos[axis], vel[axis] = pos[axis] + dist * s, vel[axis] + dist * ds
+        return np.array([pos[0], pos[1], -h]), np.array([vel[0], vel[1], -dh])
 
     def excitation(self, t):
         """Gimbal sweeps (multi-sine per axis) and throttle steps added to the controller's commands."""
@@ -347,24 +360,26 @@ def simulate_flight(case, veh):
         if a.delay:
             cuts |= {j * dt_cmd + a.delay for j in range(i - int(a.delay / dt_cmd) - 1, i + 1)
                      if t0 < j * dt_cmd + a.delay < t1}
-        cuts = sorted(cuts)
+        cuts = [c for c in sorted(cuts) if c == t0 or c - t0 > 1e-9 and t1 - c > 1e-9 or c == t1]
         samples = [t0 + k * DT_IMU for k in range(CMD_EVERY)]
         held = state == "ground"
         for ta, tb in zip(cuts[:-1], cuts[1:]):
-            te = [s for s in samples if ta <= s < tb - 1e-12]
+            # each sample in exactly one sub-interval, also when a cut falls on a sample instant
+            grid = [s for s in samples if ta - 1e-9 <= s < tb - 1e-9]
+            te = [max(s, ta) for s in grid]
             u_sub = np.array([*cmd[i, :3], thr_at(0.5 * (ta + tb))])
             f_start = x[IF:IF + 4].copy()
             sol = solve_ivp(fl.rhs, (ta, tb), x, method="RK45", rtol=1e-7, atol=1e-9, max_step=5e-3,
                             t_eval=te + [tb], args=(u_sub, ta, f_start, held))
             if not sol.success:
                 raise RuntimeError(f"{case['name']}: integration failed at t={ta}: {sol.message}")
-            for k, s in enumerate(te):
+            for k, s in enumerate(grid):
                 ts.append(s)
                 xs.append(sol.y[:, k].copy())
                 contact.append(1 if held else 0)
             x = sol.y[:, -1].copy()
             x[IF:IF + 4] = u_sub + (f_start - u_sub) * math.exp(-(tb - ta) / veh.tau_cmd)
-        a.project(x)
+        a.project(x, IM, IPL, IG, IT)
         x[IQ:IQ + 4] /= np.linalg.norm(x[IQ:IQ + 4])
         if state == "ground":
             sigma = mdl.effective_throttle(a.ke, x[IXI])
@@ -381,6 +396,9 @@ def simulate_flight(case, veh):
                 state, t_touch = "done", t1
                 x[IV:IV + 3] = 0.0  # held by the ground from here (outside the compared window)
                 x[IW:IW + 3] = r_bn.T @ veh.site["omega_earth_ned"]
+    steps = np.diff(ts)
+    if len(ts) and not np.allclose(steps, DT_IMU, rtol=0, atol=1e-9):
+        raise RuntimeError(f"{case['name']}: the sample grid has a gap or a repeat (steps {steps.min()}..{steps.max()} s)")
     if t_touch is None:
         m, cg, _ = fl.mass(x[IFUEL])
         hf = fl.feet_height(x, mdl.quat_to_dcm(x[IQ:IQ + 4]), cg)
@@ -513,13 +531,14 @@ def bench_log(case, veh, rng):
     s = veh.sensors
     if kind == "gimbal_bench":
         u = gimbal_bench_commands(t_cmd, case["profile"])
-        x = np.zeros(15)  # filter 3, servo 3, rate 3, gimbal side 3, spare 3
+        x = np.zeros(15)  # filter 3, motor 3, play output 3, gimbal 3, gimbal rate 3
 
         def rhs(t, x, ui):
             dx = np.zeros(15)
             dx[0:3] = (ui - x[0:3]) / veh.tau_cmd
-            d_dot, ddd, g_dot, _, _ = a.gimbal_rates(x[0:3], x[3:6], x[6:9], x[9:12], x[9:12], np.zeros(3))
-            dx[3:6], dx[6:9], dx[9:12] = d_dot, ddd, g_dot
+            m_dot, pl_dot, g_dot, gdd, _, _ = a.gimbal_rates(x[0:3], dx[0:3], x[3:6], x[6:9], x[9:12], x[12:15],
+                                                             x[9:12], x[12:15])
+            dx[3:6], dx[6:9], dx[9:12], dx[12:15] = m_dot, pl_dot, g_dot, gdd
             return dx
         ts, out = [], []
         for i in range(n_cmd):
@@ -528,12 +547,9 @@ def bench_log(case, veh, rng):
             sol = solve_ivp(rhs, (t0, t0 + dt_cmd), x, rtol=1e-8, atol=1e-10, max_step=2.5e-3,
                             t_eval=te + [t0 + dt_cmd], args=(u[i],))
             ts += te
-            out += [sol.y[9:12, k] for k in range(CMD_EVERY)]
+            out += [sol.y[9:12, k] for k in range(CMD_EVERY)]  # the encoders read the gimbal
             x = sol.y[:, -1].copy()
-            if a.hw is not None:
-                x[9:12] = np.clip(x[9:12], x[3:6] - a.hw, x[3:6] + a.hw)
-            else:
-                x[9:12] = x[3:6]
+            a.project(x, 3, 6)
         t = np.array(ts)
         n = len(t)
         data = {"time_s": t}
@@ -564,10 +580,12 @@ def bench_log(case, veh, rng):
         t0, t1 = t_cmd[i], t_cmd[i] + dt_cmd
         cuts = sorted({t0, t1} | {j * dt_cmd + a.delay for j in range(i - int(a.delay / dt_cmd) - 1, i + 1)
                                   if a.delay and t0 < j * dt_cmd + a.delay < t1})
+        cuts = [c for c in cuts if c == t0 or c - t0 > 1e-9 and t1 - c > 1e-9 or c == t1]
         for ta, tb in zip(cuts[:-1], cuts[1:]):
-            te = [t0 + k * DT_IMU for k in range(CMD_EVERY) if ta <= t0 + k * DT_IMU < tb - 1e-12]
+            grid = [t0 + k * DT_IMU for k in range(CMD_EVERY) if ta - 1e-9 <= t0 + k * DT_IMU < tb - 1e-9]
+            te = [max(s, ta) for s in grid]  # each sample in exactly one sub-interval
             sol = solve_ivp(rhs, (ta, tb), x, rtol=1e-9, atol=1e-11, max_step=2.5e-3, t_eval=te + [tb])
-            ts += te
+            ts += grid
             th += [mdl.thrust_each(veh, mdl.effective_throttle(a.ke, sol.y[1, k]), eff) for k in range(len(te))]
             x = sol.y[:, -1].copy()
     t = np.array(ts)

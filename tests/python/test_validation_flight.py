@@ -84,6 +84,9 @@ def test_the_window_runs_from_lift_off_to_the_first_contact(tmp_path):
     w = comparison_window(d, t, feet, None)
     assert (w["t_start_s"], w["started_by"]) == (1.2, "leg_contact 1 -> 0")
     assert w["t_end_s"] < 7.5 and w["t_end_s"] > 7.4999 and w["stopped_by"] == "leg_contact back to 1"
+    # the switch closes a debounce after the feet touch: the window ends that much (and a sample) earlier
+    w = comparison_window(d, t, feet, None, debounce_s=0.02)
+    assert abs(w["t_end_s"] - 7.475) < 1e-9 and "debounce" in w["stopped_by"]
     w = comparison_window(d.drop(columns="leg_contact"), t, feet, None)
     assert w["t_start_s"] == 1.0 and 7.6999 < w["t_end_s"] < 7.7
     w = comparison_window(d.drop(columns="leg_contact"), t, np.where((t >= 1.1) & (t < 7.9), 0.3, 0.0), None)

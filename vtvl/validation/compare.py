@@ -205,9 +205,20 @@ class BenchProblem(Problem):
         else:
             self.cmds["cmd_throttle"] = 0.0
 
+    def gimbal_start(self) -> list[float]:
+        """Where the gimbal (and the chain before it) stands at the start: the first encoder reading of each axis
+        on a gimbal bench (a log may start with the gimbal at rest anywhere, the first command a step away from
+        it); the first command where the log has no encoders."""
+        d = self.log.data
+        out = []
+        for ax in "xyz":
+            enc = d[f"meas_gimbal_{ax}_rad"].dropna() if f"meas_gimbal_{ax}_rad" in d else None
+            out.append(float(enc.iloc[0]) if enc is not None and len(enc) else float(self.cmds[f"cmd_gimbal_{ax}_rad"].iloc[0]))
+        return out
+
     def predict(self, effects: dict) -> dict[str, np.ndarray]:
         sigma0 = float(np.clip(self.cmds["cmd_throttle"].iloc[0], 0, 1)) if self.kind == "thrust_bench" else 0.0
-        g0 = [float(self.cmds[c].iloc[0]) for c in ("cmd_gimbal_x_rad", "cmd_gimbal_y_rad", "cmd_gimbal_z_rad")]
+        g0 = self.gimbal_start()
         tr = replay_actuators(self.vehicle, effects, self.cmds, self.duration, sigma0, g0)
         tt = tr["time_s"].to_numpy()
         out = {}
@@ -251,7 +262,7 @@ class BenchProblem(Problem):
 
 
 def comparison_window(d: pd.DataFrame, t_imu: np.ndarray, feet_height: np.ndarray,
-                      engine_on_imu: np.ndarray | None) -> dict:
+                      engine_on_imu: np.ndarray | None, debounce_s: float = 0.0) -> dict:
     """Where a flight log is compared (measured-data.md): from lift-off to the first ground contact after it.
 
     Lift-off: the first `leg_contact` change from 1 to 0, else the first `height_agl_m` above 5 cm,
@@ -259,6 +270,11 @@ def comparison_window(d: pd.DataFrame, t_imu: np.ndarray, feet_height: np.ndarra
     clear of the take-off ground. The end: `leg_contact` back to 1; without the contact columns,
     the first sample with the engines off after lift-off (`cmd_engine_on`), and otherwise the feet
     back within 5 cm of the ground. No end found: the log's last IMU sample.
+
+    A leg switch reports a change once it has held for `debounce_s` (the vehicle file's
+    `sensors.leg_switches.debounce_s`): the feet touched between one sample and `debounce_s` before
+    the switch closed, so the window ends that much (and one sample) earlier, before any sample that
+    may carry a contact force.
     """
     tt = d["time_s"].to_numpy(float)
     t0, t_end = None, None
@@ -273,6 +289,10 @@ def comparison_window(d: pd.DataFrame, t_imu: np.ndarray, feet_height: np.ndarra
             back = np.flatnonzero((tl > t0) & (lc > 0.5))
             if len(back):
                 t_end, stopped = float(tl[back[0]]), "leg_contact back to 1"
+                if debounce_s > 0:
+                    dt = float(np.median(np.diff(tl))) if len(tl) > 1 else 0.0
+                    t_end = max(t0, t_end - debounce_s - dt)
+                    stopped += f", less the switches' {debounce_s:g} s debounce and one sample"
     if t0 is None and has("height_agl_m"):
         ok = d["height_agl_m"].notna().to_numpy()
         th, h = tt[ok], d.loc[ok, "height_agl_m"].to_numpy(float)
@@ -400,7 +420,9 @@ class FlightProblem(Problem):
         self.ground_shift = np.zeros(len(self.t))
         f0 = self._forces(self.base_effects, self._chain(self.base_effects), np.full(len(self.t), self.fuel0))
         self.height = f0["height_m"]
-        self.window = comparison_window(d, self.t, self.height, self.engine_on_imu if self.has_engine else None)
+        debounce = float(self.vehicle.get("sensors", {}).get("leg_switches", {}).get("debounce_s", 0.0))
+        self.window = comparison_window(d, self.t, self.height, self.engine_on_imu if self.has_engine else None,
+                                        debounce)
         self.valid = (self.t >= self.window["t_start_s"]) & (self.t <= self.window["t_end_s"])
         # the ground under the vehicle once it is clear of the pad: the altimeter's (ground_effect's height)
         self.landing_surface = landing_surface_height(d, self.vehicle, self.t, self.R, self.height, self.valid)

@@ -79,18 +79,18 @@ LIBRARY: dict[str, Candidate] = {c.name: c for c in [
                                    _p("damping_ratio", 1, 0.03, 1.5, 0.3, True)), ("flight",),
               scored=(("natural_freq_hz", (0,)), ("damping_ratio", (0,))), tolerance="20 %",
               description="the thrust axis lags the gimbal angle through a second-order flex"),
-    Candidate("gimbal_rate_limit", (_p("rate_rad_s", 1, 0.05, 4.0, 1.0, True),), ("gimbal_bench",),
+    Candidate("gimbal_rate_limit", (_p("rate_rad_s", 1, 0.05, 4.0, 1.0, True),), ("gimbal_bench", "flight"),
               method="grid", scored=(("rate_rad_s", (0,)),), tolerance="20 %",
               description="the servo motor cannot turn faster than this"),
     Candidate("servo_dynamics", (_p("natural_freq_hz", 1, 1.0, 40.0, 10.0, True),
-                                 _p("damping_ratio", 1, 0.1, 2.0, 0.7, True)), ("gimbal_bench",),
+                                 _p("damping_ratio", 1, 0.1, 2.0, 0.7, True)), ("gimbal_bench", "flight"),
               scored=(("natural_freq_hz", (0,)), ("damping_ratio", (0,))), tolerance="20 %",
               description="the gimbal servo's true bandwidth differs from the model"),
     Candidate("throttle_delay", (_p("delay_s", 1, 0.0, 0.5, 0.05),), ("thrust_bench", "flight"),
               method="grid", scored=(("delay_s", (0,)),), tolerance="20 %",
               description="a pure transport delay between throttle command and engine"),
     Candidate("throttle_dynamics", (_p("kc", 1, 2.0, 100.0, 20.0, True), _p("ke", 1, 0.5, 10.0, 5.0)),
-              ("thrust_bench",), scored=(("kc", (0,)), ("ke", (0,))), tolerance="20 %",
+              ("thrust_bench", "flight"), scored=(("kc", (0,)), ("ke", (0,))), tolerance="20 %",
               description="the spool-up constants of eqs. 4-5 differ from the model"),
     Candidate("thrust_scale", (_p("scale", 1, 0.5, 1.5, 1.0),), ("thrust_bench", "flight"),
               scored=(("scale", (0,)),), tolerance="20 % of its distance from 1",
@@ -98,7 +98,7 @@ LIBRARY: dict[str, Candidate] = {c.name: c for c in [
     Candidate("aero_drag", (_p("cda_body_m2", 3, 0.0, 1.5, (0.014, 0.12, 0.12)),), ("flight",),
               scored=(("cda_body_m2", (1, 2)),), tolerance="20 % of the largest (y and z)",
               description="body drag per axis, from air-relative velocity"),
-    Candidate("cg_offset", (_p("offset_m", 3, (-0.15, -0.05, -0.05), (0.15, 0.05, 0.05), 0.0),), ("flight",),
+    Candidate("cg_offset", (_p("offset_m", 3, -0.05, 0.05, 0.0),), ("flight",),
               scored=(("offset_m", (1, 2)),), tolerance="20 % of the largest (y and z)",
               description="the centre of gravity is displaced from the model's"),
     Candidate("gyro_bias", (_p("bias_rad_s", 3, -0.05, 0.05, 0.0),), ("flight",),
@@ -122,7 +122,11 @@ ACTUATOR_EFFECTS = {"gimbal_backlash", "mount_compliance", "gimbal_rate_limit", 
 
 
 def candidates_for(kind: str) -> list[Candidate]:
-    """The candidates a log kind can show (measured-data.md)."""
+    """The candidates a log kind can show: measured-data.md's table, and in a flight also the servo's rate limit and
+    bandwidth and the spool-up constants (a flight log carries the gimbal encoders and the accelerations that show
+    them; the table names only the bench where each is best seen). The CG offset's bounds are those of a plausible
+    loading error, +-5 cm on every axis: along x a CG shift scales every gimbal moment arm, as an inertia error
+    does, and a wider bound would let it absorb a disagreement the library cannot name."""
     return [c for c in LIBRARY.values() if kind in c.kinds]
 
 
