@@ -15,6 +15,10 @@ Parts (``--skip`` takes their names):
   and Monte Carlo flights per second of scenario II on all cores;
 - ``study``: evaluations per second of design studies (analytic evaluator:
   runner, NLopt and store; short closed-loop flights on all cores);
+- ``dask``: evaluations per second of a small closed-loop study on a Dask
+  cluster on loopback at one and two Dask workers (started by
+  deploy/cluster.sh, as deploy/multihost.md puts them on hosts), and the
+  ratio, from bench/dask_bench.py;
 - ``service``: the REST latency of GET /v1/studies/{id} on a study of 10,000
   stored evaluations (p50, p99), the delay of a cancel and of a SIGTERM inside
   a long flight, and the LCM -> SSE delay (skipped, saying why, where `unshare -n` is not available)
@@ -44,7 +48,7 @@ REPO = Path(__file__).resolve().parent.parent
 BENCH_BIN = REPO / "build" / "core" / "vtvl_bench"
 RESULTS = REPO / "bench" / "results"
 SCHEMA = "vtvl.bench/1"
-PARTS = ("core", "casadi", "flight", "study", "service")
+PARTS = ("core", "casadi", "flight", "study", "dask", "service")
 TIME_UNITS = {"ns": 1e-9, "us": 1e-6, "ms": 1e-3, "s": 1.0}
 
 
@@ -221,6 +225,26 @@ def study_rows() -> list[dict]:
     return rows
 
 
+def dask_rows(quick: bool = False) -> list[dict]:
+    mod = _load_bench_module("dask_bench")
+    repeats = 1 if quick else 3
+    try:
+        r = mod.bench_dask(repeats, (1, 2))
+    except Exception as e:
+        return [_error("dask_study", "design study on a loopback Dask cluster", e)]
+    rows = []
+    for n in (1, 2):
+        rates = r[n]["per_second"]
+        rows.append({"key": f"dask_study_{n}", "unit": "evaluations/s", "median": statistics.median(rates),
+                     "item": f"design study on Dask (loopback), 30 s RTI flights: {n} worker{'s' * (n > 1)}, "
+                             f"load {r[n]['load_average']:.1f}",
+                     "repetitions": len(rates), "evaluations": r[n]["evaluations"],
+                     "load_average": r[n]["load_average"]})
+    rows.append({"key": "dask_study_speedup", "item": "  Dask: 2 workers / 1 worker (evaluations per second)",
+                 "unit": "x", "median": rows[1]["median"] / rows[0]["median"]})
+    return rows
+
+
 def service_rows(quick: bool = False) -> list[dict]:
     mod = _load_bench_module("service_bench")
     rows = []
@@ -308,6 +332,8 @@ def run(quick: bool = False, skip=(), out_dir: Path = RESULTS) -> tuple[dict, Pa
         rows += flight_rows(quick)
     if "study" not in skip:
         rows += study_rows()
+    if "dask" not in skip:
+        rows += dask_rows(quick)
     if "service" not in skip:
         try:
             rows += service_rows(quick)
