@@ -45,12 +45,12 @@ test-asan: build/asan/build.ninja
 	cd build/asan && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 ctest --output-on-failure -j $(JOBS)
 
 test-python: .venv/.built
-	$(PY) -m pytest -q $(wildcard tests/python tests/service tests/e2e tests/independent)
+	$(PY) -m pytest -q $(wildcard tests/python tests/service tests/e2e tests/ui tests/independent)
 
 test: test-core test-asan test-python
 
 test-full: test
-	VTVL_TEST_FULL=1 $(PY) -m pytest -q $(wildcard tests/python tests/service tests/e2e tests/independent)
+	VTVL_TEST_FULL=1 $(PY) -m pytest -q $(wildcard tests/python tests/service tests/e2e tests/ui tests/independent)
 
 demo: .venv/.built
 	.venv/bin/vtvl demo

@@ -5,7 +5,7 @@ set -euo pipefail
 pkgs=(build-essential cmake ninja-build pkg-config git python3-venv
       libeigen3-dev libsuitesparse-dev libnlopt-dev liblcm-dev liblcm-bin
       nlohmann-json3-dev libgtest-dev libbenchmark-dev libglib2.0-dev
-      iproute2 util-linux)
+      iproute2 util-linux chromium chromium-driver)
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

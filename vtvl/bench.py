@@ -18,7 +18,9 @@ Parts (``--skip`` takes their names):
 - ``service``: the REST latency of GET /v1/studies/{id} on a study of 10,000
   stored evaluations (p50, p99), the delay of a cancel and of a SIGTERM inside
   a long flight, and the LCM -> SSE delay (skipped, saying why, where `unshare -n` is not available)
-  from bench/service_bench.py.
+  from bench/service_bench.py;
+- ``ui``: the dashboard's time to the first render of the design-map chart for a
+  study of 10,000 evaluations (p50 of 5 headless chromium loads, bench/ui_bench.py).
 
 Every item that fails is a row saying so; the table never stops on one.
 Benchmarks never assert on time.
@@ -44,7 +46,7 @@ REPO = Path(__file__).resolve().parent.parent
 BENCH_BIN = REPO / "build" / "core" / "vtvl_bench"
 RESULTS = REPO / "bench" / "results"
 SCHEMA = "vtvl.bench/1"
-PARTS = ("core", "casadi", "flight", "study", "service")
+PARTS = ("core", "casadi", "flight", "study", "service", "ui")
 TIME_UNITS = {"ns": 1e-9, "us": 1e-6, "ms": 1e-3, "s": 1.0}
 
 
@@ -254,6 +256,20 @@ def service_rows(quick: bool = False) -> list[dict]:
     return rows
 
 
+def ui_rows(quick: bool = False) -> list[dict]:
+    rows = []
+    for cache, key, item in [
+            (True, "ui_design_map_render", "dashboard: design map first render, 10,000 evaluations (goal 1 s)"),
+            (False, "ui_design_map_render_cold", "dashboard: the same, browser cache off (plotly.min.js compiled)")]:
+        try:
+            r = _load_bench_module("ui_bench").bench_design_map(10000, 3 if quick else 5, cache=cache)
+            rows.append({"key": key, "item": item, "unit": "s", "median": r["p50_s"], "max": r["max_s"],
+                         "repetitions": r["loads"]})
+        except Exception as e:
+            rows.append(_error(key, item, e))
+    return rows
+
+
 # ---------------------------------------------------------------------------------------------- table
 
 def fmt(v, unit: str) -> str:
@@ -313,6 +329,8 @@ def run(quick: bool = False, skip=(), out_dir: Path = RESULTS) -> tuple[dict, Pa
             rows += service_rows(quick)
         except Exception as e:
             rows.append(_error("service", "service (bench/service_bench.py)", e))
+    if "ui" not in skip:
+        rows += ui_rows(quick)
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
     import vtvl
     doc = {"schema": SCHEMA, "machine": m, "time": stamp,

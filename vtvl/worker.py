@@ -6,7 +6,11 @@
 The loop: claim one task, run it through the lifecycle every runner shares
 (:class:`vtvl.study.lifecycle.TaskRunner`: lease, heartbeat, the checks for
 cancel, shutdown and a lost lease, the result stored only while the lease
-holds), claim the next. Progress events (one per optimizer request, and a
+holds), claim the next. Beside that loop a thread runs the flights on demand
+the dashboard asks for (the store's ``flight_jobs`` queue,
+:mod:`vtvl.study.flight`): one flight each, bounded by the study's flight
+length, and someone is waiting for them, so they do not wait for a task to end.
+Progress events (one per optimizer request, and a
 ``progress`` event at most once a second while a batch of evaluations runs)
 are stored in the database and published on LCM (``--lcm URL``) on the
 study's channel; the lifecycle events the store writes itself (task start /
@@ -134,8 +138,22 @@ class Worker:
             self._publish_lifecycle(task["study_id"], mark, task["task_id"])
         return task
 
+    def fly_one(self) -> bool:
+        """Run one flight job of the store's flight queue, if there is one; True if one ran."""
+        from vtvl.study.flight import run_flight_job
+        job = self.store.claim_flight(self.owner, lease_s=self.lease_s * 2, max_attempts=2)
+        if job is None:
+            return False
+        self.say(f"flying design {job['design_key']} of study {job['study_id']} (seed {job['seed']}, flight job "
+                 f"{job['job_id']})")
+        state = run_flight_job(self.store, job, self.owner, stop=self.stop.is_set)
+        self.say(f"flight job {job['job_id']} {state}")
+        return True
+
     def serve(self, exit_when_idle: bool = False) -> int:
         self.say(f"started on {self.store.path}" + (f", LCM {self.publisher.url}" if self.publisher else ""))
+        flights = threading.Thread(target=self._flight_loop, name="flights", daemon=True)
+        flights.start()
         while not self.stop.is_set():
             try:
                 task = self.claim()
@@ -144,12 +162,25 @@ class Worker:
                 task = None
             if task is None:
                 if exit_when_idle:
+                    while self.fly_one():  # the flights asked for, before going
+                        pass
                     break
                 self.stop.wait(self.poll_s)
                 continue
             self.run_claimed(task)
+        self.stop.set()
+        flights.join(timeout=5)
         self.say(f"stopped after {self.tasks_done} tasks")
         return 0
+
+    def _flight_loop(self) -> None:
+        while not self.stop.is_set():
+            try:
+                if self.fly_one():
+                    continue
+            except Exception as e:  # noqa: BLE001 - e.g. a database briefly unavailable
+                self.say(f"flight claim failed: {type(e).__name__}: {e}")
+            self.stop.wait(self.poll_s)
 
 
 def cmd_worker(args) -> int:

@@ -68,6 +68,7 @@ class ServiceConfig(_Model):
     sse_poll_s: float = Field(default=1.0, gt=0)      # the store is read at least this often per SSE client
     sse_keepalive_s: float = Field(default=15.0, gt=0)
     sse_max_stream_s: float = Field(default=600.0, gt=0)  # a stream ends after this; clients resume (Last-Event-ID)
+    max_flights_per_study: int = Field(default=100, ge=0)  # flights on demand (the dashboard's) a study may ask
     report_trajectories: bool = True                  # fly the best point per objective for the report
     tokens: list[TokenConfig] = Field(default_factory=list)
 

@@ -1,4 +1,4 @@
-"""Typed dependencies of the routes: the store, the configuration, the relay, the report cache.
+"""Typed dependencies of the routes: the store, the configuration, the relay, the report and design caches.
 
 The app factory (:func:`vtvl.service.main.create_app`) puts one of each on
 ``app.state``; this is the only module that reads it. Routes take them as
@@ -34,7 +34,12 @@ async def get_reports(request: Request):
     return request.app.state.reports
 
 
+async def get_designs(request: Request):
+    return request.app.state.designs
+
+
 ConfigDep = Annotated[ServiceConfig, Depends(get_config)]
 StoreDep = Annotated[Store, Depends(get_store)]
 RelayDep = Annotated[Relay, Depends(get_relay)]
 ReportsDep = Annotated[object, Depends(get_reports)]
+DesignsDep = Annotated[object, Depends(get_designs)]

@@ -54,7 +54,8 @@ class _Cache:
 
 
 def create_app(config: ServiceConfig | None = None) -> FastAPI:
-    from vtvl.service.routes import health, studies
+    from vtvl.service.designs import DesignCache
+    from vtvl.service.routes import designs, health, me, studies, ui
     from vtvl.study.store import Store
     cfg = config or ServiceConfig()
     relay = Relay(cfg.lcm_url)
@@ -78,6 +79,7 @@ def create_app(config: ServiceConfig | None = None) -> FastAPI:
     app.state.store = Store(cfg.db)
     app.state.relay = relay
     app.state.reports = _Cache()
+    app.state.designs = DesignCache()
 
     @app.exception_handler(RequestValidationError)
     async def _validation(request: Request, exc: RequestValidationError):
@@ -105,5 +107,8 @@ def create_app(config: ServiceConfig | None = None) -> FastAPI:
 
     app.include_router(health.router)
     app.include_router(studies.router)
+    app.include_router(designs.router)
+    app.include_router(me.router)
+    app.include_router(ui.router)
     app.add_middleware(BodySizeLimit, max_bytes=cfg.max_body_bytes)
     return app

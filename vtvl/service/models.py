@@ -42,6 +42,17 @@ class StudyCreated(BaseModel):
     location: str
 
 
+class ProgressSummary(BaseModel):
+    tasks_total: int
+    tasks_ended: int
+    fraction: float = Field(description="tasks ended / tasks (the study's own read adds the running tasks' "
+                                        "evaluation fractions)")
+    evaluations_stored: int
+    evaluations_planned: Optional[int]
+    time_left_s: Optional[float] = Field(None, description="the planner's cost model's estimate of the time to "
+                                                           "the study's end [s], where it has one")
+
+
 class StudySummary(BaseModel):
     id: int
     name: str
@@ -50,6 +61,8 @@ class StudySummary(BaseModel):
     created_at: float
     updated_at: float
     tasks: TaskCounts
+    objectives: list[str]
+    progress: ProgressSummary
 
 
 class StudyPage(BaseModel):
@@ -71,12 +84,8 @@ class RunningTask(BaseModel):
     best_objective: Optional[float] = None
 
 
-class Progress(BaseModel):
-    tasks_total: int
-    tasks_ended: int
+class Progress(ProgressSummary):
     fraction: float = Field(description="tasks ended / tasks, plus the running tasks' evaluation fractions")
-    evaluations_stored: int
-    evaluations_planned: Optional[int]
     flight_seconds_planned: Optional[float] = Field(None, description="the cost bound's measure: planned "
                                                                       "flights x simulated seconds a flight")
     last_event_id: int = Field(description="the newest stored event (SSE id)")
@@ -105,7 +114,6 @@ class TaskError(BaseModel):
 
 
 class StudyDetail(StudySummary):
-    objectives: list[str]
     progress: Progress
     best: list[BestPoint]
     pareto: ParetoSummary
@@ -127,6 +135,99 @@ class ParetoJson(BaseModel):
     study_id: int
     objectives: list[str]
     points: list[ParetoPoint]
+
+
+class TaskRow(BaseModel):
+    task_id: int
+    task_key: str
+    state: str
+    attempts: int
+    lease_owner: Optional[str]
+    requests: Optional[int] = Field(None, description="optimizer requests so far (running: the newest "
+                                                      "iteration event's) or in all (ended)")
+    evaluations: Optional[int] = Field(None, description="evaluations asked for so far, or in all")
+    objective: Optional[float] = Field(None, description="the scalarised objective: best so far, or the result")
+    feasible: Optional[bool] = None
+    result: Optional[str] = Field(None, description="the optimizer's result code (NLopt), once ended")
+    convergence: Optional[dict[str, Any]] = Field(None, description="the task's convergence record ("
+                                                                    "'converged': bool, 'reason'), where "
+                                                                    "the optimizer judged it")
+    error: Optional[str] = None
+    started_at: Optional[float] = None
+    finished_at: Optional[float] = None
+
+
+class TaskList(BaseModel):
+    study_id: int
+    items: list[TaskRow]
+
+
+class DesignColumns(BaseModel):
+    key: list[str] = Field(description="the design's key (the {key} of /designs/{key}/...)")
+    task_id: list[Optional[int]] = Field(description="the task whose optimizer evaluated it first")
+    feasible: list[bool]
+    dominated: list[bool] = Field(description="dominated by another feasible design of the map (infeasible: "
+                                              "true)")
+    failed_seeds: list[int]
+    design: dict[str, list[Optional[float]]] = Field(description="variable -> values")
+    objective: dict[str, list[Optional[float]]] = Field(description="objective -> Monte Carlo statistic")
+    seed_status: list[list[str]] = Field(description="per design, per seed (the order of 'seeds'): ok, "
+                                                     "failed, diverged")
+    seed_metric: dict[str, list[list[Optional[float]]]] = Field(description="metric -> per design, per seed")
+
+
+class DesignOptimum(BaseModel):
+    task_ids: list[int] = Field(description="the tasks whose optimum this design is")
+    figures: dict[str, Optional[float]] = Field(description="per objective m, where the study validated its "
+                                                            "optima on held-out seeds: train_<m>, heldout_<m>, "
+                                                            "heldout_delta_<m>, heldout_delta_<m>_lo, _hi")
+    convergence: list[Optional[dict[str, Any]]] = Field(description="the convergence record of each task")
+
+
+class Designs(BaseModel):
+    study_id: int
+    objectives: list[str]
+    variables: list[str]
+    integer_variables: list[str]
+    color_by: Optional[str] = Field(description="the integer variable the map is coloured by")
+    seeds: list[int]
+    seed_metrics: list[str] = Field(description="the per-seed metrics of seed_metric (the objectives' and "
+                                                "the constraints' quantities)")
+    count: int
+    evaluations_stored: int
+    hypervolume: Optional[float]
+    reference_point: Optional[list[Optional[float]]]
+    flown: bool = Field(description="false for an analytic evaluator: its designs have no flight")
+    columns: DesignColumns
+    optima: dict[str, DesignOptimum] = Field(description="design key -> what the task optima among the "
+                                                         "designs add")
+
+
+class FlightJob(BaseModel):
+    job_id: int
+    study_id: int
+    design_key: str
+    seed: int
+    state: Literal["pending", "running", "complete", "failed"]
+    error: Optional[str] = None
+    result: Optional[dict[str, Any]] = Field(None, description="complete: {columns: {time_s, pos_e_m, ...: "
+                                                               "[values]}, metrics, rows, step, seed}")
+
+
+class DesignFiles(BaseModel):
+    study_id: int
+    design_key: str
+    design: dict[str, Optional[float]]
+    vehicle: dict[str, Any]
+    controller: dict[str, Any]
+
+
+class Me(BaseModel):
+    name: str
+    scope: Literal["read", "submit", "admin"]
+    can_submit: bool = Field(description="may submit and cancel")
+    sees_all: bool = Field(description="sees every owner's studies")
+    local_mode: bool
 
 
 class Cancelled(BaseModel):

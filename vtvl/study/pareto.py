@@ -19,7 +19,24 @@ def dominates(a: Point, b: Point) -> bool:
 
 
 def non_dominated(points: Sequence[Point]) -> list[int]:
-    """Indices of the points no other point dominates (duplicates: the first is kept)."""
+    """Indices of the points no other point dominates (duplicates: the first is kept), in index order.
+
+    Finite points are swept in lexicographic order (a point can only be dominated by one before it, and
+    then by one of the non-dominated points before it, dominance being transitive), so the work is the
+    points times the front, not the points squared: a design map of 5,000 designs is one pass. A set with
+    a non-finite point takes the pairwise definition."""
+    pts = [tuple(float(x) for x in p) for p in points]
+    if not all(math.isfinite(x) for p in pts for x in p):
+        return _non_dominated_pairwise(pts)
+    front: list[int] = []
+    for i in sorted(range(len(pts)), key=lambda k: (pts[k], k)):
+        p = pts[i]
+        if not any(dominates(pts[j], p) or pts[j] == p for j in front):
+            front.append(i)
+    return sorted(front)
+
+
+def _non_dominated_pairwise(points: Sequence[Point]) -> list[int]:
     keep = []
     for i, p in enumerate(points):
         if not all(map(math.isfinite, p)):

@@ -146,15 +146,10 @@ def _convergence_figure(tasks: list[dict]) -> Optional[str]:
 
 
 def _trajectory(rs, point: dict, seed: int, title: str) -> str:
-    """One closed-loop flight of a design; its outputs like the paper's figures."""
-    import vtvl
+    """One closed-loop flight of a design (:func:`vtvl.study.flight.fly`); its outputs like the paper's figures."""
     from vtvl.figures import flight_figure
-    docs = rs.design_documents(point["design"])
-    b = rs.study.base
-    run = vtvl.simulate(b.scenario_label, seeds=[seed], vehicle=docs["vehicle"], controller=docs["controller"],
-                        scenario_file=rs.scenario, estimator=b.estimator, nmpc_method=b.nmpc_method,
-                        compute_delay_s=b.compute_delay_s, threads=1, keep_trajectories=True)
-    df = next(iter(run.trajectories.values()))
+    from vtvl.study.flight import fly
+    df, _ = fly(rs, point["design"], seed)
     buf = io.BytesIO()
     import tempfile
     from pathlib import Path

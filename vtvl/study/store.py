@@ -75,6 +75,16 @@ makes the change (``task_start`` on a claim, ``task_done``,
 ``study_done`` when the study's last task ends, ``study_cancelled``); workers add their own (``iteration``,
 ``progress``) through :meth:`add_event`.
 
+*Flights on demand (migration 005).* ``flight_jobs`` is a small queue of
+its own: one closed-loop flight of one evaluated design (its design-map key)
+on one of the study's seeds, asked for by the dashboard
+(:meth:`request_flight`, idempotent on study, key and seed), claimed and
+leased by a worker like a task (:meth:`claim_flight`: pending jobs and
+running ones whose lease expired; one whose lease expired on its last
+attempt fails), finished by its owner only (:meth:`complete_flight`,
+:meth:`fail_flight`). A finished job is the cached result: the same design
+and seed is flown once.
+
 *Encoding.* JSON columns carry non-finite floats explicitly as
 ``{"__float__": "inf" | "-inf" | "nan"}`` (:func:`encode` / :func:`decode`).
 """
@@ -382,7 +392,7 @@ class Store:
         total = conn.execute(f"SELECT COUNT(*) FROM studies s{w}", args).fetchone()[0]
         rows = conn.execute(
             "SELECT s.study_id, s.name, s.state, s.owner, s.cancelled_at, s.created_at, s.updated_at, "
-            "s.evaluations_total, "
+            "s.evaluations_total, s.evaluations_stored, "
             + ", ".join(f"(SELECT COUNT(*) FROM tasks t WHERE t.study_id = s.study_id AND t.state = '{k}') AS {k}"
                         for k in TASK_STATES)
             + f" FROM studies s{w} ORDER BY s.study_id DESC LIMIT ? OFFSET ?", (*args, int(limit), int(offset))
@@ -671,3 +681,89 @@ class Store:
         pts = [[p["objectives"][m] for m in names] for p in self.pareto_points(study_id)]
         ref = reference or (spec.get("pareto") or {}).get("reference_point") or pareto_math.default_reference(pts)
         return (pareto_math.hypervolume(pts, ref) if ref else 0.0), list(ref)
+
+    # -- flights on demand (migration 005)
+    @staticmethod
+    def _flight(row: sqlite3.Row | None) -> Optional[dict]:
+        if row is None:
+            return None
+        d = dict(row)
+        d["design"] = decode(d.pop("design_json"))
+        d["result"] = decode(d.pop("result_json"))
+        return d
+
+    def request_flight(self, study_id: int, design_key: str, seed: int, design: dict,
+                       requested_by: Optional[str] = None, max_jobs: Optional[int] = None) -> tuple[Optional[dict], bool]:
+        """(the flight job of this design and seed, True if this call queued it); an existing job, in any
+        state, is returned as it is (its result is the cache). A new job is not queued when the study already
+        has `max_jobs`: (None, False)."""
+        sql = "SELECT * FROM flight_jobs WHERE study_id = ? AND design_key = ? AND seed = ?"
+        args = (int(study_id), design_key, int(seed))
+        with self.transaction() as c:
+            row = c.execute(sql, args).fetchone()
+            if row is not None:
+                return self._flight(row), False
+            if max_jobs is not None and c.execute("SELECT COUNT(*) FROM flight_jobs WHERE study_id = ?",
+                                                  (int(study_id),)).fetchone()[0] >= max_jobs:
+                return None, False
+            c.execute("INSERT INTO flight_jobs (study_id, design_key, seed, design_json, requested_by, created_at) "
+                      "VALUES (?, ?, ?, ?, ?, ?)", (*args, encode(design), requested_by, time.time()))
+            return self._flight(c.execute(sql, args).fetchone()), True
+
+    def flight_job(self, job_id: int) -> dict:
+        job = self._flight(self._conn().execute("SELECT * FROM flight_jobs WHERE job_id = ?",
+                                                (int(job_id),)).fetchone())
+        if job is None:
+            raise KeyError(f"no flight job {job_id} in {self.path}")
+        return job
+
+    def flight_state(self, job_id: int) -> str:
+        """A flight job's state alone (what a waiting request reads)."""
+        row = self._conn().execute("SELECT state FROM flight_jobs WHERE job_id = ?", (int(job_id),)).fetchone()
+        if row is None:
+            raise KeyError(f"no flight job {job_id} in {self.path}")
+        return row[0]
+
+    def count_flight_jobs(self, study_id: int) -> int:
+        return self._conn().execute("SELECT COUNT(*) FROM flight_jobs WHERE study_id = ?",
+                                    (int(study_id),)).fetchone()[0]
+
+    def claim_flight(self, owner: str, lease_s: float = 120.0, max_attempts: int = 2) -> Optional[dict]:
+        """Atomically lease one flight job (pending, or running with an expired lease); None if none. A job
+        whose lease expired on its last attempt fails here (its workers died)."""
+        now = time.time()
+        with self.transaction() as c:
+            c.execute("UPDATE flight_jobs SET state = 'failed', finished_at = :now, lease_owner = NULL, "
+                      "lease_expires_at = NULL, error = 'lease expired on attempt ' || attempts || ' (worker lost)' "
+                      "WHERE state = 'running' AND lease_expires_at < :now AND attempts >= :max",
+                      {"now": now, "max": max_attempts})
+            row = c.execute(
+                "UPDATE flight_jobs SET state = 'running', lease_owner = :owner, lease_expires_at = :expires, "
+                "attempts = attempts + 1 WHERE job_id = (SELECT job_id FROM flight_jobs WHERE (state = 'pending' OR "
+                "(state = 'running' AND lease_expires_at < :now)) AND attempts < :max ORDER BY job_id LIMIT 1) "
+                "RETURNING *", {"owner": owner, "expires": now + lease_s, "now": now, "max": max_attempts}).fetchone()
+        return self._flight(row)
+
+    def complete_flight(self, job_id: int, owner: str, result: dict) -> bool:
+        """Store a flight's result if `owner` still holds the job; False (nothing stored) if it does not."""
+        with self.transaction() as c:
+            n = c.execute("UPDATE flight_jobs SET state = 'complete', result_json = ?, finished_at = ?, "
+                          "lease_owner = NULL, lease_expires_at = NULL, error = NULL "
+                          "WHERE job_id = ? AND lease_owner = ? AND state = 'running'",
+                          (encode(result), time.time(), int(job_id), owner)).rowcount
+        return n == 1
+
+    def fail_flight(self, job_id: int, owner: str, error: str) -> bool:
+        with self.transaction() as c:
+            n = c.execute("UPDATE flight_jobs SET state = 'failed', error = ?, finished_at = ?, lease_owner = NULL, "
+                          "lease_expires_at = NULL WHERE job_id = ? AND lease_owner = ? AND state = 'running'",
+                          (error, time.time(), int(job_id), owner)).rowcount
+        return n == 1
+
+    def release_flight(self, job_id: int, owner: str) -> bool:
+        """Give a flight job back to the queue without spending an attempt (its worker is shutting down)."""
+        with self.transaction() as c:
+            n = c.execute("UPDATE flight_jobs SET state = 'pending', lease_owner = NULL, lease_expires_at = NULL, "
+                          "attempts = MAX(attempts - 1, 0) WHERE job_id = ? AND lease_owner = ? AND state = 'running'",
+                          (int(job_id), owner)).rowcount
+        return n == 1

@@ -1,4 +1,4 @@
-"""/v1/studies: submit, list, read, cancel, progress events (SSE), Pareto downloads, the HTML report."""
+"""/v1/studies: submit, list, read, its tasks, cancel, progress events (SSE), Pareto downloads, the HTML report."""
 from __future__ import annotations
 
 import asyncio
@@ -16,8 +16,8 @@ from starlette.concurrency import run_in_threadpool
 from vtvl.service.auth import CurrentPrincipal, CurrentSubmitter, Principal
 from vtvl.service.config import ServiceConfig
 from vtvl.service.deps import ConfigDep, RelayDep, ReportsDep, StoreDep
-from vtvl.service.models import (Cancelled, ParetoJson, State, StudyCreated, StudyDetail, StudyPage, StudySummary,
-                                 TaskCounts, finite)
+from vtvl.service.models import (Cancelled, ParetoJson, ProgressSummary, State, StudyCreated, StudyDetail, StudyPage,
+                                 StudySummary, TaskCounts, TaskList, TaskRow, finite)
 from vtvl.study.store import TERMINAL_EVENTS, Store, public_state
 
 router = APIRouter(prefix="/v1/studies", tags=["studies"])
@@ -41,9 +41,16 @@ def _study_row(store: Store, study_id: int, who: Principal) -> dict:
     return row
 
 
-def _summary(row: dict, counts: dict) -> StudySummary:
+def _summary(store: Store, row: dict, counts: dict) -> StudySummary:
+    total = sum(counts.values())
+    ended = counts["complete"] + counts["failed"]
+    progress = ProgressSummary(tasks_total=total, tasks_ended=ended, fraction=ended / total if total else 1.0,
+                               evaluations_stored=int(row.get("evaluations_stored") or 0),
+                               evaluations_planned=row.get("evaluations_total"))
     return StudySummary(id=row["study_id"], name=row["name"], owner=row.get("owner"), state=public_state(row),
-                        created_at=row["created_at"], updated_at=row["updated_at"], tasks=TaskCounts(**counts))
+                        created_at=row["created_at"], updated_at=row["updated_at"], tasks=TaskCounts(**counts),
+                        objectives=[o["metric"] for o in store.study_spec(row["study_id"])["objectives"]],
+                        progress=progress)
 
 
 def _links(sid: int) -> dict:
@@ -156,7 +163,7 @@ def list_studies(store: StoreDep, cfg: ConfigDep, who: CurrentPrincipal,
     """The token's studies, newest first, filtered by state, paginated (limit, offset)."""
     limit = min(limit, cfg.page_size_max)
     rows, total = store.query_studies(None if who.sees_all else who.name, state, limit, offset)
-    items = [_summary(r, {k: r[k] for k in ("pending", "running", "complete", "failed")}) for r in rows]
+    items = [_summary(store, r, {k: r[k] for k in ("pending", "running", "complete", "failed")}) for r in rows]
     nxt = None
     if offset + limit < total:
         nxt = f"/v1/studies?limit={limit}&offset={offset + limit}" + (f"&state={state}" if state else "")
@@ -173,6 +180,30 @@ async def get_study(store: StoreDep, study_id: StudyId, who: CurrentPrincipal) -
     from vtvl.study.views import study_view
     view = finite(study_view(store, _study_row(store, study_id, who)))
     return Response(StudyDetail(**view, links=_links(study_id)).model_dump_json(), media_type="application/json")
+
+
+@router.get("/{study_id}/tasks", response_model=TaskList, responses={**AUTH, **NOT_FOUND})
+def study_tasks(store: StoreDep, study_id: StudyId, who: CurrentPrincipal) -> Response:
+    """Every task of the study: state, attempts, optimizer requests, result code, convergence, error (a
+    running task's requests and best objective from its newest iteration event)."""
+    _study_row(store, study_id, who)
+    items = []
+    for t in store.tasks(study_id):
+        r = t.get("result") or {}
+        opt = r.get("optimizer") or {}
+        row = {"task_id": t["task_id"], "task_key": t["task_key"], "state": t["state"], "attempts": t["attempts"],
+               "lease_owner": t["lease_owner"], "requests": opt.get("requests"), "evaluations": r.get("evaluations"),
+               "objective": r.get("objective"), "feasible": r.get("feasible"),
+               "result": None if opt.get("result") is None else str(opt.get("result")),
+               "convergence": r.get("convergence"), "error": t.get("error"), "started_at": t.get("started_at"),
+               "finished_at": t.get("finished_at")}
+        if t["state"] == "running":
+            ev = store.newest_task_event(t["task_id"], ("iteration", "progress"))
+            d = ev["data"] if ev else {}
+            row.update(requests=d.get("iteration"), evaluations=d.get("evaluations_done"),
+                       objective=d.get("best_objective"))
+        items.append(TaskRow(**finite(row)))
+    return Response(TaskList(study_id=study_id, items=items).model_dump_json(), media_type="application/json")
 
 
 @router.post("/{study_id}/cancel", response_model=Cancelled,
