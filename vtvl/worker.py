@@ -103,13 +103,15 @@ class Worker:
                 self._event(sid, tid, "iteration", {
                     "task_key": task["task_key"], "iteration": ev["iteration"], "objective": ev["objective"],
                     "feasible": ev["feasible"], "best_objective": ev.get("best_objective"),
-                    "evaluations_done": ev["evaluations_done"], "evaluations_total": ev["evaluations_total"]})
+                    "evaluations_done": ev["evaluations_done"], "evaluations_total": ev["evaluations_total"],
+                    "seconds_left": ev.get("seconds_left"), "seconds_per_evaluation": ev.get("seconds_per_evaluation")})
                 last["t"] = time.monotonic()
             elif kind == "evaluation" and time.monotonic() - last["t"] >= 1.0:
                 last["t"] = time.monotonic()
                 self._event(sid, tid, "progress", {
                     "task_key": task["task_key"], "best_objective": last["best"],
-                    "evaluations_done": ev["evaluations_done"], "evaluations_total": ev["evaluations_total"]})
+                    "evaluations_done": ev["evaluations_done"], "evaluations_total": ev["evaluations_total"],
+                    "seconds_left": ev.get("seconds_left"), "seconds_per_evaluation": ev.get("seconds_per_evaluation")})
 
         out = self.runner.run(task, on_progress)
         if out.state == "failed":

@@ -110,10 +110,11 @@ def test_design_map_holds_every_evaluated_design_and_its_own_front(tmp_path, loc
     summary = run_study(store, sid, local)
     m = design_map(store, sid)
     designs = m["designs"]
-    # one row per distinct design of the evaluations table, each on every seed
+    # one row per distinct design of the evaluations table on the training seeds (the held-out flights of
+    # the baseline design are on the validation seeds only: not a training estimate)
     with sqlite3.connect(tmp_path / "m.db") as c:
-        distinct = c.execute("SELECT COUNT(DISTINCT design_json) FROM evaluations WHERE study_id = ?",
-                             (sid,)).fetchone()[0]
+        distinct = c.execute("SELECT COUNT(DISTINCT design_json) FROM evaluations WHERE study_id = ? AND seed IN "
+                             "(0, 1)", (sid,)).fetchone()[0]
     assert len(designs) == distinct > len(store.tasks(sid))
     # the task optima are in the map with the same objectives
     for p in store.pareto_points(sid, non_dominated_only=False):
@@ -150,7 +151,7 @@ def test_tiny_nmpc_weight_study_converges(tmp_path, local):
     doc = {
         "schema": "vtvl.study/1", "name": "tiny-nmpc",
         "base": {"scenario_label": "I", "estimator": "truth", "nmpc_method": "rti", "duration_s": 10.0},
-        "seeds": [0, 1],
+        "seeds": [0, 1], "validation_seeds": [2, 3],
         "variables": [
             {"name": "w_position_xy", "paths": ["controller.nmpc.weights.output.position[0]",
                                                 "controller.nmpc.weights.output.position[1]"],
@@ -171,11 +172,16 @@ def test_tiny_nmpc_weight_study_converges(tmp_path, local):
     for t in store.tasks(sid):
         r = t["result"]
         hist = [h["scalar"] for h in r["history"]]
-        assert r["optimizer"]["converged"] or r["optimizer"]["result"] == "MAXEVAL_REACHED"
+        # vtvl's verdict, not NLopt's stop: converged exactly when the projected gradient is within tolerance
+        c = r["convergence"]
+        assert r["optimizer"]["converged"] == c["converged"] == (r["feasible"] and c["projected_gradient"]
+                                                                  <= c["tolerance"])
+        assert c["reason"] and c["gradients"] >= 1
         assert r["objective"] <= hist[0] + 1e-12  # never worse than the start
         assert math.isfinite(r["objective"])
     evals = store.evaluations(sid)
-    assert evals and all(e["seed"] in (0, 1) for e in evals)
+    assert evals and all(e["seed"] in (0, 1, 2, 3) for e in evals)
+    assert {e["seed"] for e in evals if e["design"] == store.pareto_points(sid)[0]["design"]} == {0, 1, 2, 3}
     ok = [e for e in evals if e["status"] == "ok"]
     assert ok and all("qp_iterations_p99" in e["metrics"] and "solve_time_median_s" in e["metrics"] for e in ok)
     objs = [(p["objectives"]["rms_position_error_m"], p["objectives"]["fuel_used_kg"])

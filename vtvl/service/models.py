@@ -69,6 +69,9 @@ class RunningTask(BaseModel):
     evaluations_done: Optional[int] = None
     evaluations_total: Optional[int] = None
     best_objective: Optional[float] = None
+    seconds_left: Optional[float] = Field(None, description="time left of this task at its measured rate "
+                                                            "(an upper bound: the planner's budget)")
+    seconds_per_evaluation: Optional[float] = None
 
 
 class Progress(BaseModel):
@@ -81,6 +84,8 @@ class Progress(BaseModel):
                                                                       "flights x simulated seconds a flight")
     last_event_id: int = Field(description="the newest stored event (SSE id)")
     running: list[RunningTask]
+    seconds_left: Optional[float] = Field(None, description="time left of the study: the running tasks' and the "
+                                                            "pending ones at the same pace")
 
 
 class BestPoint(BaseModel):
@@ -121,12 +126,32 @@ class ParetoPoint(BaseModel):
     reported: dict[str, Optional[float]] = Field(description="beside the results: solve times, T/W, ...")
     feasible: bool
     dominated: bool
+    heldout: Optional[dict[str, Any]] = Field(None, description="the point on the validation seeds beside the "
+                                              "baseline design: per objective train, heldout, delta [delta_lo, "
+                                              "delta_hi], p-values; failed and stable flights (null: not validated)")
+    heldout_columns: dict[str, Any] = Field(default_factory=dict, description="train_<m>, heldout_<m>, "
+                                            "heldout_delta_<m>[_lo|_hi], converged, convergence (as pareto.csv)")
+    convergence: Optional[dict[str, Any]] = Field(None, description="vtvl's convergence record of the task: "
+                                                  "converged, reason, projected_gradient, tolerance, gradients, "
+                                                  "last_step (null: unknown)")
+
+
+class TaskResult(BaseModel):
+    task_id: int
+    task_key: str
+    state: str
+    converged: Optional[bool] = Field(None, description="vtvl's verdict (null: not finished or unknown)")
+    convergence: Optional[dict[str, Any]] = None
+    verdict: str
 
 
 class ParetoJson(BaseModel):
     study_id: int
     objectives: list[str]
     points: list[ParetoPoint]
+    tasks: list[TaskResult] = Field(default_factory=list, description="every task's convergence verdict")
+    export_verdict: Optional[dict[str, Any]] = Field(None, description="the held-out export rule on the "
+                                                     "selected point: export, reason, better, worse")
 
 
 class Cancelled(BaseModel):

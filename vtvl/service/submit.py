@@ -172,17 +172,23 @@ def check_cost(rs, n_tasks: int, cfg: ServiceConfig, queued_flight_s: float = 0.
                field: str = "base.duration_s") -> float:
     """The study's cost (planned flights x flight seconds), refused above the service's bounds; returns it.
 
+    The planned flights are the planner's (vtvl.study.plan.task_budget): the optimizer's requests, the
+    roughness estimate, the convergence gradient and the held-out validation flights (design and baseline
+    on every validation seed), per task.
+
     `field` names where the flight's duration came from (base.duration_s or the scenario's)."""
-    from vtvl.study.plan import evaluations_per_request
+    from vtvl.study.plan import evaluations_per_request, task_budget
     dur = flight_seconds(rs)
+    b = task_budget(rs.study)
     if dur > cfg.max_flight_duration_s:
         raise SubmitError(field, f"a flight of {dur:g} s; this service flies at most {cfg.max_flight_duration_s:g} s")
     flights = evaluations_planned(rs, n_tasks)
     cost = flights * dur
     if cost > cfg.max_flight_seconds_per_study:
         raise SubmitError("optimizer.max_evaluations", (
-            f"the study plans {flights} flights ({n_tasks} tasks x {rs.study.optimizer.max_evaluations} requests x "
-            f"{evaluations_per_request(rs.study)} flights a request) of {dur:g} s: "
+            f"the study plans {flights} flights ({n_tasks} tasks x ({rs.study.optimizer.max_evaluations} requests x "
+            f"{evaluations_per_request(rs.study)} flights a request + {b['noise']} roughness + {b['convergence']} "
+            f"convergence + {b['validation']} held-out validation flights)) of {dur:g} s: "
             f"{cost:.4g} flight seconds; this service takes at most {cfg.max_flight_seconds_per_study:.4g} a study "
             "(fewer variables, seeds, tasks or requests, or shorter flights)"))
     if queued_flight_s + cost > cfg.max_flight_seconds_per_token:

@@ -61,3 +61,53 @@ def two_quadratics(case: dict, seed: int) -> dict:
     x, y = case["design"]["x"], case["design"]["y"]
     d = 0.01 * (1 if seed % 2 else -1)
     return {"f1": x * x + y * y + d, "f2": (x - 1) ** 2 + y * y - d, "stable": True}
+
+
+_ROUGH_TERMS = 24
+_ROUGH_Z_STAR = (0.35, 0.6)
+
+
+def _rough_parameters(n: int):
+    """The fixed high-frequency terms of `roughness` (a fixed numpy Generator: the same r every call)."""
+    import numpy as np
+    rng = np.random.default_rng(17)
+    omega = rng.uniform(2e4, 6e4, _ROUGH_TERMS)
+    direction = rng.normal(size=(_ROUGH_TERMS, n))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    phase = rng.uniform(0.0, 2.0 * np.pi, _ROUGH_TERMS)
+    return omega, direction, phase
+
+
+def roughness(z) -> float:
+    """r(z) = sqrt(2 / K) sum_k sin(omega_k d_k . z + phi_k), K = 24 fixed terms with omega in [2e4, 6e4]
+    per unit of z: deterministic, of unit amplitude (root mean square 1 over z), rough on every scale a
+    finite difference in the unit box uses - to ECnoise it is noise of standard deviation 1."""
+    import numpy as np
+    z = np.asarray(z, float)
+    omega, direction, phase = _rough_parameters(len(z))
+    return float(np.sqrt(2.0 / _ROUGH_TERMS) * np.sum(np.sin(omega * (direction @ z) + phase)))
+
+
+def rough_bowl(case: dict, seed: int) -> dict:
+    """f = 100 |z - z*|^2 + A r(z) on the unit box (design x, y), z* = (0.35, 0.6), A = 10^noise_exponent
+    (an integer design variable, so one study holds a task per amplitude); the seed does not enter."""
+    _hooks(case, seed)
+    d = case["design"]
+    z = (d["x"], d["y"])
+    amp = 10.0 ** float(d.get("noise_exponent", -6))
+    f = 100.0 * sum((a - b) ** 2 for a, b in zip(z, _ROUGH_Z_STAR)) + amp * roughness(z)
+    return {"f": f, "stable": True}
+
+
+def _seed_normal(seed: int) -> float:
+    import numpy as np
+    return float(np.random.default_rng([int(seed), 20240617]).standard_normal())
+
+
+def overfit(case: dict, seed: int) -> dict:
+    """f = (s - 1)^2 + 0.5 e_seed (s - 1), e_seed a standard normal per seed, design s (a scale variable: the
+    baseline design s = 1 is the optimum of the mean over all seeds). Over a few training seeds the optimum
+    moves to 1 - 0.25 mean(e): better there, not better on new seeds - the study whose export must be refused."""
+    _hooks(case, seed)
+    s = case["design"]["s"]
+    return {"f": (s - 1.0) ** 2 + 0.5 * _seed_normal(seed) * (s - 1.0), "stable": True}

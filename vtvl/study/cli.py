@@ -1,8 +1,15 @@
 """`vtvl study ...`: run design studies, read their Pareto sets.
 
-    vtvl study run STUDY.json --db FILE [--dask ADDR] [--workers N] [--task ID]
+    vtvl study run STUDY.json --db FILE [--dask ADDR] [--workers N] [--task ID] [--force-export]
     vtvl study pareto --db FILE STUDY_ID [--csv F | --parquet F] [--all]
-    vtvl study export --db FILE STUDY_ID [--controller F] [--vehicle F]
+    vtvl study export --db FILE STUDY_ID [--controller F] [--vehicle F] [--force]
+
+`run` prints the cost model before it starts (vtvl.study.cost) and the time
+left while it runs; `run` and `pareto` print every point's training and
+held-out objectives with the paired difference from the baseline design, and
+every task's convergence verdict; `export` refuses a design that is not
+significantly better on the held-out seeds (vtvl.study.heldout) unless
+``--force``.
     vtvl study status [ID] (--db FILE | --url URL [--token T])
     vtvl study submit STUDY.json --url URL [--token T]
     vtvl study watch ID --url URL [--token T]
@@ -24,8 +31,14 @@ import time
 from pathlib import Path
 
 
+def _duration(s) -> str:
+    if not isinstance(s, (int, float)) or not math.isfinite(s):
+        return "-"
+    return f"{s:.0f} s" if s < 120 else (f"{s / 60:.1f} min" if s < 7200 else f"{s / 3600:.1f} h")
+
+
 class ProgressBar:
-    """`on_progress` for a terminal: evaluations done / total, iteration, best objective."""
+    """`on_progress` for a terminal: evaluations done / total, iteration, best objective, time left."""
 
     def __init__(self, stream=None, width: int = 28):  # None: sys.stderr when called (not at import)
         self.stream, self.width = stream or sys.stderr, width
@@ -48,11 +61,14 @@ class ProgressBar:
             filled = min(self.width, int(self.width * done / total))
             best = self.best
             best_s = f"{best:.5g}" if isinstance(best, float) and math.isfinite(best) else "-"
+            left = ev.get("seconds_left")
             self.stream.write(f"\r  [{'#' * filled}{'.' * (self.width - filled)}] {done}/{total} evaluations"
-                              f"  iteration {self.iteration}  best {best_s}    ")
+                              f"  iteration {self.iteration}  best {best_s}  left <= {_duration(left)}    ")
         elif kind == "task_done":
+            from vtvl.study.convergence import verdict
             self.stream.write(f"\n  task {ev['task_id']} done: objective {ev['objective']:.6g}, "
-                              f"feasible {ev['feasible']}, {ev['requests']} optimizer requests\n")
+                              f"feasible {ev['feasible']}, {ev['requests']} optimizer requests; "
+                              f"{verdict(ev.get('convergence'))}\n")
         elif kind == "task_failed":
             self.stream.write(f"\n  task {ev['task_id']} failed: {ev['error']}\n")
         elif kind == "task_stopped":
@@ -76,6 +92,28 @@ def _print_pareto(summary: dict, file=None) -> None:
         print(f"    task {p['task_id']:>3}: {objs}   [{design}]", file=file)
     print(f"  hypervolume ({', '.join(names)}; reference "
           f"{', '.join(f'{r:.5g}' for r in summary['reference_point'])}): {summary['hypervolume']:.6g}", file=file)
+    _print_heldout(pts, names, file)
+    for key, v in (summary.get("convergence") or {}).items():
+        print(f"    {key}: {v}", file=file)
+
+
+def _print_heldout(pts: list[dict], names: list[str], file) -> None:
+    """train_<m>, heldout_<m>, heldout_delta_<m> [_lo, _hi] per point (vtvl.study.tables.heldout_columns)."""
+    from vtvl.study.tables import heldout_columns
+    h = next((p["heldout"] for p in pts if p.get("heldout")), None)
+    if h is None:
+        print("  held-out validation: none stored (a store from before validation)", file=file)
+        return
+    print(f"  held out: {len(h['seeds'])} validation seeds ({h['seeds'][0]}..{h['seeds'][-1]}), paired with the "
+          "baseline design (the base files); delta = design - baseline, 95 % interval", file=file)
+    for p in pts:
+        c = heldout_columns(p, names)
+        cells = []
+        for m in names:
+            cells.append(f"{m}: train_{m}={c[f'train_{m}']:.5g} heldout_{m}={c[f'heldout_{m}']:.5g} "
+                         f"heldout_delta_{m}={c[f'heldout_delta_{m}']:+.4g} "
+                         f"[{c[f'heldout_delta_{m}_lo']:+.4g}, {c[f'heldout_delta_{m}_hi']:+.4g}]")
+        print(f"    task {p['task_id']:>3}: " + "; ".join(cells) + f"; {c['convergence']}", file=file)
 
 
 def cmd_run(args) -> int:
@@ -84,13 +122,18 @@ def cmd_run(args) -> int:
     from vtvl.study.plan import create_study
     from vtvl.study.runner import run_study, run_task, study_summary
     from vtvl.study.store import Store
+    from vtvl.study import cost
     store = Store(args.db)
     sid, rs = create_study(store, args.study)
-    print(f"study {sid} ({rs.name}): {len(store.tasks(sid))} tasks, {len(rs.study.monte_carlo_seeds)} seeds, "
-          f"{rs.study.optimizer.algorithm}", file=sys.stderr)
+    n_tasks = len(store.tasks(sid))
+    print(f"study {sid} ({rs.name}): {n_tasks} tasks, {len(rs.study.monte_carlo_seeds)} training seeds, "
+          f"{len(rs.study.heldout_seeds)} validation seeds, {rs.study.optimizer.algorithm}", file=sys.stderr)
     progress = None if args.quiet else ProgressBar()
     t0 = time.perf_counter()
     with make_executor(args.dask, args.workers) as ex:
+        est = cost.estimate(rs, 1 if args.task is not None else n_tasks, getattr(ex, "workers", 1) or 1,
+                            cost.calibrate(rs, store, sid, ex))
+        print(cost.describe(est), file=sys.stderr)
         if args.task is not None:
             res = run_task(store, args.task, ex, progress)
             if res is None:
@@ -107,14 +150,24 @@ def cmd_run(args) -> int:
     for key, n in summary["optimizer_requests"].items():
         print(f"    {key}: {n} optimizer requests")
     export = getattr(rs, "export", None)
+    refused = False
     if export and summary["state"] == "complete" and summary["pareto"]:
+        from vtvl.study.export import ExportRefused
         base = Path(args.study).resolve().parent
-        out = export_design(store, sid,
-                            controller_file=(base / export.controller_file) if export.controller_file else None,
-                            vehicle_file=(base / export.vehicle_file) if export.vehicle_file else None)
-        for k, p in out["written"].items():
-            print(f"  {k}: {p}")
-    return 0 if summary["tasks"]["failed"] == 0 else 1
+        try:
+            out = export_design(store, sid,
+                                controller_file=(base / export.controller_file) if export.controller_file else None,
+                                vehicle_file=(base / export.vehicle_file) if export.vehicle_file else None,
+                                force=args.force_export)
+        except ExportRefused as e:
+            print(f"  export refused: {e}", file=sys.stderr)
+            refused = True
+        else:
+            print(f"  export verdict: {out['verdict']['reason']}" + ("" if out["verdict"]["export"] else
+                                                                    " (written with --force-export)"))
+            for k, p in out["written"].items():
+                print(f"  {k}: {p}")
+    return 0 if summary["tasks"]["failed"] == 0 and not refused else 1
 
 
 def cmd_pareto(args) -> int:
@@ -148,9 +201,12 @@ def cmd_pareto(args) -> int:
 def cmd_export(args) -> int:
     from vtvl.study.export import export_design
     from vtvl.study.store import Store
-    out = export_design(Store(args.db), args.study_id, args.controller, args.vehicle)
-    print(json.dumps({"task_id": out["point"]["task_id"], "design": out["point"]["design"],
-                      "objectives": out["point"]["objectives"], "written": out["written"]}, indent=2))
+    from vtvl.study.export import _finite
+    out = export_design(Store(args.db), args.study_id, args.controller, args.vehicle, force=args.force)
+    print(json.dumps(_finite({"task_id": out["point"]["task_id"], "design": out["point"]["design"],
+                              "objectives": out["point"]["objectives"], "written": out["written"],
+                              "verdict": {k: out["verdict"][k] for k in ("export", "reason", "better", "worse")},
+                              "forced": out["provenance"]["forced"]}), indent=2))
     return 0
 
 
@@ -184,6 +240,8 @@ def register(subparsers) -> argparse.ArgumentParser:
     run.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
     run.add_argument("--task", type=int, default=None, help="run only this task id")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--force-export", action="store_true",
+                     help="write the study's export even if the held-out validation refuses it (recorded)")
     run.set_defaults(func=cmd_run)
 
     par = sub.add_parser("pareto", help="a study's non-dominated points and hypervolume")
@@ -203,6 +261,9 @@ def register(subparsers) -> argparse.ArgumentParser:
     exp.add_argument("--db", required=True)
     exp.add_argument("--controller", default=None, help="controller JSON to write")
     exp.add_argument("--vehicle", default=None, help="vehicle JSON to write")
+    exp.add_argument("--force", action="store_true",
+                     help="write the design even if it is not significantly better on the held-out seeds "
+                          "(the file's provenance records the verdict)")
     exp.set_defaults(func=cmd_export)
 
     stat = sub.add_parser("status", help="the studies of a store, or of a service (--url)")

@@ -262,14 +262,16 @@ class TaskRunner:
             beat.stop.set()
             p = solved.point
             point = {"design": p.values, "objectives": p.objectives, "constraints": dict(p.constraints),
-                     "reported": p.reported, "feasible": p.feasible}
+                     "reported": p.reported, "feasible": p.feasible, "heldout": solved.result.get("heldout"),
+                     "convergence": solved.result.get("convergence")}
             ok = self._changed(sid, tid, lambda: store.complete_task(tid, owner, solved.result, point))
             out = Outcome("complete" if ok else "lost", result=solved.result,
                           reason=None if ok else "lease lost before the result was stored")
             if ok and emit is not None:
                 r = solved.result
                 emit({"event": "task_done", "study_id": sid, "task_id": tid, "task_key": task["task_key"],
-                      "objective": r["objective"], "feasible": r["feasible"], "requests": r["optimizer"]["requests"]})
+                      "objective": r["objective"], "feasible": r["feasible"], "requests": r["optimizer"]["requests"],
+                      "convergence": r.get("convergence"), "heldout": r.get("heldout")})
         finally:
             beat.stop.set()
             self.guard = None

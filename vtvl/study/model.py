@@ -57,6 +57,23 @@ DESIGN_QUANTITIES = {"thrust_to_weight"}
 TIMING_METRICS = {"solve_time_median_s", "solve_time_p99_s"}
 #: measured totals that describe the listed engines; dropped from a modified vehicle
 DRY_KEYS = ("dry_kg", "dry_includes_engines", "cg_dry_body_m", "inertia_dry_kgm2")
+#: held-out validation seeds of a study that names none: 20 seeds from 1000 up, training seeds skipped
+VALIDATION_COUNT = 20
+VALIDATION_START = 1000
+#: per-seed metrics that are booleans (the probability constraint's quantities)
+BOOLEAN_METRICS = {"stable"}
+
+
+def default_validation_seeds(training: list[int], count: int = None, start: int = None) -> list[int]:
+    """VALIDATION_COUNT seeds from VALIDATION_START up, skipping the training seeds."""
+    count = VALIDATION_COUNT if count is None else count
+    s = VALIDATION_START if start is None else start
+    train, out = set(int(x) for x in training), []
+    while len(out) < count:
+        if s not in train:
+            out.append(s)
+        s += 1
+    return out
 
 
 class StudyFileError(InputError):
@@ -120,17 +137,18 @@ class Variable(_Model):
 
 class Objective(_Model):
     metric: str
-    statistic: Literal["mean", "max", "min"] = "mean"
+    statistic: Literal["mean", "p90", "cvar90", "max", "min"] = "mean"
     scale: float = 1.0
 
 
 class Constraint(_Model):
     name: Optional[str] = None
     quantity: str
-    statistic: Literal["mean", "max", "min", "all"] = "mean"
+    statistic: Literal["mean", "p90", "p95", "cvar90", "max", "min", "all", "probability"] = "mean"
     lower: Union[float, str, None] = None
     upper: Union[float, str, None] = None
     scale: Optional[float] = None
+    confidence: float = 0.95
 
     @property
     def label(self) -> str:
@@ -160,7 +178,9 @@ class Optimizer(_Model):
     ftol_rel: float = 1e-4
     ftol_abs: float = 0.0
     xtol_rel: float = 1e-4
-    fd_step: float = 1e-2
+    fd_step: Optional[float] = None
+    fd_difference: Literal["forward", "central"] = "forward"
+    gtol: float = 1e-3
     constraint_tol: float = 1e-6
     random_seed: int = 0
     seeds: Optional[list[int]] = None
@@ -177,6 +197,7 @@ class Study(_Model):
     notes: Optional[str] = None
     base: Base
     seeds: Optional[list[int]] = None
+    validation_seeds: Optional[list[int]] = None
     evaluator: str = DEFAULT_EVALUATOR
     variables: list[Variable]
     objectives: list[Objective]
@@ -188,6 +209,14 @@ class Study(_Model):
     @property
     def monte_carlo_seeds(self) -> list[int]:
         return list(self.seeds or self.optimizer.seeds or [0])
+
+    @property
+    def heldout_seeds(self) -> list[int]:
+        """The validation seeds: the study's, or the default (VALIDATION_COUNT seeds from VALIDATION_START
+        up that are not training seeds)."""
+        if self.validation_seeds is not None:
+            return list(self.validation_seeds)
+        return default_validation_seeds(self.monte_carlo_seeds)
 
     @property
     def continuous(self) -> list[Variable]:
@@ -342,6 +371,23 @@ class ResolvedStudy:
                 set_path(docs, b, values[v.name], integer=v.type == "integer")
         return docs
 
+    def baseline_values(self) -> dict:
+        """The variables' values in the base documents as they are: the study's baseline design, which the
+        held-out validation flies beside every optimum (its documents are the base documents, unmodified)."""
+        docs = self.base_documents()
+        out: dict = {}
+        for v in self.study.variables:
+            b = v.bindings()[0]
+            base = get_path(docs, b.path)
+            if b.mode == "scale":
+                x = 1.0
+            elif _is_number(base) and b.factor != 0:
+                x = (base - b.offset) / b.factor
+            else:
+                x = math.nan
+            out[v.name] = int(round(x)) if v.type == "integer" and math.isfinite(x) else float(x)
+        return out
+
     def initial_values(self) -> dict:
         """Start point of the continuous variables (physical units)."""
         out = {}
@@ -434,6 +480,7 @@ def load_study(source: Union[str, Path, dict], base_dir: Union[str, Path, None] 
                                                                              "fuel_tanks", "duration_s")}
     resolved["base"].update({"vehicle": vehicle, "controller": controller, "scenario": scenario})
     resolved["seeds"] = study.monte_carlo_seeds
+    resolved["validation_seeds"] = study.heldout_seeds
     resolved.get("optimizer", {}).pop("seeds", None)
     resolved.pop("export", None)  # where to write results is not part of what is computed
     rs = ResolvedStudy(Study.model_validate(resolved), resolved, docs, label, base_dir)
@@ -514,6 +561,15 @@ def _check_meaning(study: Study, docs: dict, label: str) -> None:
             if c.lower is not None or c.upper is not None:
                 raise StudyFileError(label, f"{here}.statistic", "'all' takes no bounds (the metric must hold on "
                                      "every seed)")
+        elif c.statistic == "probability":
+            if not (_is_number(c.lower) and 0.0 < c.lower < 1.0) or c.upper is not None:
+                raise StudyFileError(label, f"{here}.lower", "'probability' takes 'lower', the probability p in "
+                                     "(0, 1) that the boolean quantity holds, and no 'upper'")
+            if not 0.0 < c.confidence < 1.0:
+                raise StudyFileError(label, f"{here}.confidence", f"{c.confidence} outside (0, 1)")
+            if closed_loop and c.quantity not in BOOLEAN_METRICS:
+                raise StudyFileError(label, f"{here}.quantity", f"{c.quantity!r} is not a boolean metric "
+                                     f"({', '.join(sorted(BOOLEAN_METRICS))})")
         elif c.lower is None and c.upper is None:
             raise StudyFileError(label, here, "needs 'lower' or 'upper' (or statistic 'all')")
         for side in ("lower", "upper"):
@@ -528,6 +584,16 @@ def _check_meaning(study: Study, docs: dict, label: str) -> None:
         if c.lower is not None and c.upper is not None and _is_number(c.lower) and _is_number(c.upper) \
                 and not c.lower < c.upper:
             raise StudyFileError(label, f"{here}.upper", f"empty bound: lower {c.lower} >= upper {c.upper}")
+    if study.validation_seeds is not None:
+        train = set(study.monte_carlo_seeds)
+        seen: set = set()
+        for k, s in enumerate(study.validation_seeds):
+            if s in train:
+                raise StudyFileError(label, f"validation_seeds[{k}]", f"seed {s} is also a training seed: held-out "
+                                     "seeds must be disjoint from 'seeds'")
+            if s in seen:
+                raise StudyFileError(label, f"validation_seeds[{k}]", f"duplicate seed {s}")
+            seen.add(s)
     p = study.pareto
     n = len(study.objectives)
     if p.weighted_sum is not None:

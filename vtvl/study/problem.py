@@ -1,9 +1,19 @@
 """One task's optimisation problem: unit-box coordinates, batches of evaluations, Monte Carlo aggregation.
 
 Each objective (and gradient) request of the optimizer is one batch, the
-design point and its forward-difference neighbours (one step per variable,
-in unit-box coordinates, backward at the upper bound) times the Monte Carlo
-seeds, handed to the executor at once, so the neighbours run in parallel.
+design point and its finite-difference neighbours (one step per variable,
+in unit-box coordinates: forward, backward at the upper bound; or central,
+one-sided at the box edges) times the Monte Carlo seeds, handed to the
+executor at once, so the neighbours run in parallel. The steps are chosen
+per variable from the objective's measured roughness at the start point
+(:meth:`TaskProblem.estimate_noise`, :mod:`vtvl.study.noise`) unless the
+study fixes them (``fd_step``); a study that fixes every step gets no
+estimate (and its convergence test no gradient error: gtol alone).
+
+Objectives and constraints are statistics over the training seeds
+(:mod:`vtvl.study.mc_stats`: mean, p90, cvar90, max, min; for constraints also
+p95 margins, ``all`` seeds and the Clopper-Pearson ``probability`` bound);
+each objective carries its standard error (``objective_se``).
 Every evaluation is looked up in the store first by its key (design, seed,
 code version); only the missing ones are computed, and each is stored as
 soon as it completes. A study killed mid-way therefore resumes by replaying
@@ -20,11 +30,14 @@ from __future__ import annotations
 
 import hashlib
 import math
+import time
 from dataclasses import dataclass, field
 from typing import Callable, Optional
 
 import numpy as np
 
+from vtvl.study import mc_stats
+from vtvl.study import noise as noise_mod
 from vtvl.study.model import DESIGN_QUANTITIES, ResolvedStudy, canonical_json
 from vtvl.study.plan import code_version
 from vtvl.study.store import Store
@@ -41,6 +54,7 @@ class DesignResult:
     constraints: dict           # label -> {"value", "lower", "upper", "g"} (g <= 0 feasible, normalised)
     reported: dict              # beside the results: solve times, QP iterations, T/W
     failed_seeds: int
+    objective_se: dict = field(default_factory=dict)  # metric -> standard error of the statistic
     feasible: bool = False
     scalar: float = math.nan    # the task's scalarised objective
     g: list = field(default_factory=list)  # the task's constraint vector (<= 0)
@@ -65,6 +79,8 @@ class TaskProblem:
         self.store, self.study_id, self.executor = store, study_id, executor
         self.on_progress = on_progress
         self.progress = progress_state if progress_state is not None else {"done": 0, "total": 0}
+        self.progress.setdefault("computed", 0)
+        self.progress.setdefault("t0", time.monotonic())
         self.fixed = dict(task["spec"]["fixed"])
         self.request = task["spec"]["pareto"]
         self.vars = self.study.continuous
@@ -72,7 +88,14 @@ class TaskProblem:
         self.seeds = self.study.monte_carlo_seeds
         self.code = code_version()
         self.scenario_hash = hashlib.sha256(canonical_json(rs.scenario).encode()).hexdigest()
-        self.steps = np.array([v.fd_step or self.study.optimizer.fd_step for v in self.vars])
+        st = self.study.optimizer
+        self.difference = st.fd_difference
+        self.fixed_steps = [v.fd_step or st.fd_step for v in self.vars]  # None: chosen from the roughness
+        self.steps = np.array([h if h else noise_mod.H_STEP[1] for h in self.fixed_steps], float)
+        self.forward_steps = self.steps.copy()  # a central difference's one-sided step at a box edge
+        self.noise: Optional[list[dict]] = None
+        self.gradients = 0
+        self.last_gradient: Optional[tuple[np.ndarray, np.ndarray, np.ndarray]] = None  # z, grad f, grad g
         self.cache: dict[bytes, tuple[DesignResult, Optional[np.ndarray], Optional[np.ndarray]]] = {}
         self.requests = 0
         self.keys_seen: set[str] = set()
@@ -121,19 +144,30 @@ class TaskProblem:
         return hashlib.sha256(f"{case_hash}|seed={int(seed)}|code={self.code}".encode()).hexdigest()
 
     def evaluate_points(self, zs: list[np.ndarray]) -> list[DesignResult]:
-        """One batch: every point x every seed, cached evaluations from the store, the rest on the executor."""
-        designs = []
-        jobs: dict[str, dict] = {}
+        """One batch: every point x every training seed, cached evaluations from the store, the rest on the
+        executor; aggregated over the seeds."""
         planning = getattr(self.executor, "check_planning", None)  # a worker's: cancel and shutdown, promptly
+        designs = []
         for z in zs:
             if planning is not None:
                 planning()
             values = self.physical(z)
-            docs = self.rs.design_documents(values)
+            designs.append((values, self.rs.design_documents(values)))
+        recs = self.evaluate_cases(designs, self.seeds)
+        return [self._aggregate(values, docs, r) for (values, docs), r in zip(designs, recs)]
+
+    def evaluate_cases(self, designs: list[tuple[dict, dict]], seeds: list[int]) -> list[list[dict]]:
+        """One batch of (values, documents) designs x seeds: the records, per design in seed order."""
+        jobs: dict[str, dict] = {}
+        keyed = []
+        planning = getattr(self.executor, "check_planning", None)
+        for values, docs in designs:
+            if planning is not None:
+                planning()
             case, chash = self._case(values, docs)
-            keys = [self.eval_key(chash, s) for s in self.seeds]
-            designs.append((values, docs, keys))
-            for s, k in zip(self.seeds, keys):
+            keys = [self.eval_key(chash, s) for s in seeds]
+            keyed.append(keys)
+            for s, k in zip(seeds, keys):
                 jobs.setdefault(k, {"key": k, "evaluator": self.study.evaluator, "case": case, "seed": s})
         stored = self.store.get_evaluations(jobs)
         records = {k: r for k, r in stored.items()}
@@ -141,7 +175,7 @@ class TaskProblem:
         new_keys = [k for k in jobs if k not in self.keys_seen]
         self.keys_seen.update(jobs)
         self.progress["done"] += len([k for k in new_keys if k in stored])
-        self._emit({"event": "batch", "points": len(zs), "evaluations": len(jobs), "cached": len(jobs) - len(todo)})
+        self._emit({"event": "batch", "points": len(designs), "evaluations": len(jobs), "cached": len(jobs) - len(todo)})
         for rec in self.executor.run(todo):
             job = jobs[rec["key"]]
             if not rec.get("lost"):
@@ -152,8 +186,9 @@ class TaskProblem:
             records[rec["key"]] = rec
             self.computed += 1
             self.progress["done"] += 1
+            self.progress["computed"] += 1
             self._emit({"event": "evaluation", "status": rec["status"]})
-        return [self._aggregate(values, docs, [records[k] for k in keys]) for values, docs, keys in designs]
+        return [[records[k] for k in keys] for keys in keyed]
 
     def _design_quantities(self, docs: dict) -> dict:
         if not self.needs_design_quantities:
@@ -175,15 +210,21 @@ class TaskProblem:
                 return [dq[name]]
             return [float(m[name]) for m in ok if name in m]
 
-        objectives = {o.metric: _stat(series(o.metric), o.statistic) for o in self.study.objectives}
+        objectives, objective_se = {}, {}
+        for o in self.study.objectives:
+            objectives[o.metric], objective_se[o.metric] = mc_stats.statistic(series(o.metric), o.statistic)
         constraints = {}
         for c in self.study.constraints:
-            if c.statistic == "all":
+            if c.statistic in ("all", "probability"):
                 good = sum(1 for r in recs if r["status"] == "ok" and bool(r["metrics"].get(c.quantity, False)))
-                frac_bad = 1.0 - good / len(recs)
-                constraints[c.label] = {"value": good, "of": len(recs), "g": [frac_bad]}
+                if c.statistic == "all":
+                    constraints[c.label] = {"value": good, "of": len(recs), "g": [1.0 - good / len(recs)]}
+                else:
+                    bound = mc_stats.clopper_pearson_lower(good, len(recs), c.confidence)
+                    constraints[c.label] = {"value": bound, "count": good, "of": len(recs), "lower": c.lower,
+                                            "confidence": c.confidence, "g": [float(c.lower) - bound]}
                 continue
-            value = _stat(series(c.quantity), c.statistic)
+            value = mc_stats.statistic(series(c.quantity), c.statistic)[0]
             lower = self.rs.bound_value(c.lower, docs)
             upper = self.rs.bound_value(c.upper, docs)
             g = []
@@ -204,7 +245,7 @@ class TaskProblem:
         reported.update(dq)
         reported["wall_time_s_mean"] = _stat([r["wall_time_s"] for r in recs if r.get("wall_time_s") is not None],
                                              "mean")
-        res = DesignResult(values, objectives, constraints, reported, failed)
+        res = DesignResult(values, objectives, constraints, reported, failed, objective_se)
         res.scalar, res.g = self._scalarise(res)
         tol = self.study.optimizer.constraint_tol
         res.feasible = failed == 0 and all(x <= tol for x in res.g) and math.isfinite(res.scalar)
@@ -238,30 +279,62 @@ class TaskProblem:
             return hit
         z = np.clip(np.asarray(z, float), 0.0, 1.0)
         points = [z]
-        signs = []
+        stencils = []  # per variable: (index of the + point, index of the - point or None (the centre), step)
         if need_grad:
             for i in range(self.n):
                 h = self.steps[i]
+                if self.difference == "central" and z[i] - h >= 0.0 and z[i] + h <= 1.0:
+                    for d in (h, -h):
+                        zi = z.copy()
+                        zi[i] = z[i] + d
+                        points.append(zi)
+                    stencils.append((len(points) - 2, len(points) - 1, 2.0 * h))
+                    continue
+                h = self.forward_steps[i]
                 zi = z.copy()
                 sign = 1.0 if z[i] + h <= 1.0 else -1.0
                 zi[i] = z[i] + sign * h
                 points.append(zi)
-                signs.append(sign)
+                stencils.append((len(points) - 1, None, sign * h))
         results = self.evaluate_points(points)
         base = results[0]
         grad_f = grad_g = None
         if need_grad:
             grad_f = np.zeros(self.n)
             grad_g = np.zeros((len(base.g), self.n))
-            for i, r in enumerate(results[1:]):
-                d = signs[i] * self.steps[i]
-                grad_f[i] = (r.scalar - base.scalar) / d
-                grad_g[:, i] = (np.array(r.g) - np.array(base.g)) / d
+            for i, (a, b, d) in enumerate(stencils):
+                lo = results[b] if b is not None else base
+                grad_f[i] = (results[a].scalar - lo.scalar) / d
+                grad_g[:, i] = (np.array(results[a].g) - np.array(lo.g)) / d
+            self.gradients += 1
+            self.last_gradient = (z.copy(), grad_f.copy(), grad_g.copy())
         self.requests += 1
         entry = (base, grad_f, grad_g)
         self.cache[key] = entry
         self._record(z, base)
         return entry
+
+    def estimate_noise(self, z0: np.ndarray) -> list[dict]:
+        """The objective's roughness per variable at z0 and the finite-difference steps it gives
+        (vtvl.study.noise); steps the study fixes (fd_step) stay. Done once per task."""
+        if self.noise is not None:
+            return self.noise
+        if all(self.fixed_steps):  # the study fixed every step: no estimate, the convergence test uses gtol alone
+            self.noise = [{"fixed": True, "h_used": float(h), "gradient_error": 0.0, "eps_f": None}
+                          for h in self.steps]
+            return self.noise
+        f0 = self.evaluate_points([np.asarray(z0, float)])[0].scalar
+        self.noise = noise_mod.estimate(lambda pts: [r.scalar for r in self.evaluate_points(pts)], z0, f0,
+                                        self.difference)
+        for i, d in enumerate(self.noise):
+            forward = noise_mod.fd_step(d["eps_f"], d["f2"], difference="forward")
+            fixed = self.fixed_steps[i]
+            self.steps[i] = fixed or d["h"]
+            self.forward_steps[i] = fixed or forward
+            d["h_used"] = float(self.steps[i])
+            d["fixed"] = bool(fixed)
+            d["gradient_error"] = noise_mod.gradient_error(d, float(self.steps[i]), self.difference)
+        return self.noise
 
     def _record(self, z: np.ndarray, res: DesignResult) -> None:
         if res.feasible and (self.best is None or res.scalar < self.best[0]):
@@ -274,8 +347,14 @@ class TaskProblem:
     def _emit(self, event: dict) -> None:
         if self.on_progress is None:
             return
+        from vtvl.study.cost import seconds_left
+        pr = self.progress
         event.update({"study_id": self.study_id, "task_id": self.task["task_id"], "task_key": self.task["task_key"],
-                      "evaluations_done": self.progress["done"], "evaluations_total": self.progress["total"]})
+                      "evaluations_done": pr["done"], "evaluations_total": pr["total"],
+                      "seconds_left": seconds_left(pr["done"], pr["total"], pr["computed"],
+                                                   time.monotonic() - pr["t0"]),
+                      "seconds_per_evaluation": (time.monotonic() - pr["t0"]) / pr["computed"]
+                      if pr["computed"] else None})
         try:
             self.on_progress(event)
         except Exception:  # noqa: BLE001 - a progress display never stops a study

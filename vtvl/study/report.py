@@ -8,7 +8,12 @@ ringed); the convergence history of every task
 (scalarised objective per optimizer request, best feasible so far); the
 chosen designs' parameters and objectives (one table row per non-dominated
 point, ``id="point-<task_id>"``, and the point the study's select weights
-pick); and a trajectory figure of the best point per objective - one
+pick); training against held-out values (``id="heldout"``: every
+non-dominated point's objectives on the training seeds and on the
+validation seeds, the paired difference from the baseline design with its
+95 % interval, the stable flights and their Clopper-Pearson bound, and the
+export verdict); every task's convergence verdict in the convergence table
+(``id="convergence"``); the time left while the study runs; and a trajectory figure of the best point per objective - one
 closed-loop flight of that design on the study's first seed (studies with an
 analytic evaluator have no flight, and the report says so).
 """
@@ -164,6 +169,57 @@ def _trajectory(rs, point: dict, seed: int, title: str) -> str:
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()
 
 
+def _time_left(store: Store, row: dict) -> str:
+    from vtvl.study.views import study_view
+    if public_state(row) in ("complete", "failed", "cancelled"):
+        return "none (the study has ended)"
+    left = study_view(store, row)["progress"].get("seconds_left")
+    return "not known yet" if left is None else f"about {left:.0f} s at most (at the rate measured so far)"
+
+
+def _heldout_section(store: Store, study_id: int, front: list[dict], names: list[str]) -> list[str]:
+    """Training against held-out values of every non-dominated point, and the export verdict."""
+    e = html.escape
+    out = ["<h2>Training and held-out values</h2>"]
+    with_h = [p for p in front if p.get("heldout")]
+    if not with_h:
+        out.append("<p class='note'>No point has a held-out validation (none yet, or a store from before "
+                   "validation).</p>")
+        return out
+    h0 = with_h[0]["heldout"]
+    out.append(f"<p>Every task's optimum and the baseline design (the base files: "
+               + e(", ".join(f"{k} = {_fmt(v)}" for k, v in h0["baseline_design"].items()))
+               + f") flown on {len(h0['seeds'])} validation seeds the optimizer never saw ({h0['seeds'][0]} .. "
+               f"{h0['seeds'][-1]}); delta = design - baseline per seed, mean and 95 % Student-t interval.</p>")
+    out.append("<table id='heldout'><thead><tr><th>task</th>" + "".join(
+        f"<th>train {e(m)}</th><th>held-out {e(m)}</th><th>delta {e(m)} [95 %]</th><th>in % of baseline</th>"
+        for m in names) + "<th>stable (held out)</th><th>P(stable) &ge; (95 %)</th></tr></thead><tbody>")
+    for p in with_h:
+        h = p["heldout"]
+        cells = []
+        for m in names:
+            r = h["metrics"].get(m, {})
+            cells.append(f"<td data-train='{e(m)}'>{_fmt(r.get('train'))}</td>"
+                         f"<td data-heldout='{e(m)}'>{_fmt(r.get('heldout'))}</td>"
+                         f"<td data-delta='{e(m)}'>{_fmt(r.get('delta'))} [{_fmt(r.get('delta_lo'))}, "
+                         f"{_fmt(r.get('delta_hi'))}]</td><td>{_fmt(r.get('rel_pct'))} % "
+                         f"[{_fmt(r.get('rel_lo_pct'))}, {_fmt(r.get('rel_hi_pct'))}]</td>")
+        st = h["stable"]
+        out.append(f"<tr data-task-id='{p['task_id']}'><td>task {p['task_id']}</td>" + "".join(cells)
+                   + f"<td>{st['design']} of {st['of']}</td><td>{_fmt(st['cp_lower'])}</td></tr>")
+    out.append("</tbody></table>")
+    try:
+        from vtvl.study.export import select_point
+        from vtvl.study.heldout import export_verdict
+        sel = select_point(store, study_id)
+        v = export_verdict(front, sel["task_id"])
+        out.append(f"<p id='export-verdict' data-export='{str(v['export']).lower()}'>Export of task "
+                   f"{sel['task_id']}: <b>{'allowed' if v['export'] else 'refused'}</b>: {e(v['reason'])}.</p>")
+    except ValueError:
+        pass
+    return out
+
+
 CSS = """body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;color:#222}
 table{border-collapse:collapse;font-size:13px;margin:1em 0}td,th{border:1px solid #ccc;padding:3px 7px;text-align:right}
 th{background:#f2f2f2}td.k{text-align:left}img{max-width:100%}.note{color:#666}figure{display:inline-block;margin:.5em}"""
@@ -198,6 +254,7 @@ def build_report(store: Store, study_id: int, trajectories: bool = True) -> str:
                  ("algorithm", e(spec.get("optimizer", {}).get("algorithm", "LD_SLSQP"))),
                  ("evaluator", e(spec.get("evaluator", DEFAULT_EVALUATOR))),
                  ("code version", e(row["code_version"])),
+                 ("time left", e(_time_left(store, row))),
                  ("generated", time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()))])
              + "</tbody></table>"]
 
@@ -223,6 +280,8 @@ def build_report(store: Store, study_id: int, trajectories: bool = True) -> str:
             pass
     else:
         parts.append("<p class='note'>No feasible point yet.</p>")
+
+    parts += _heldout_section(store, study_id, front, names)
 
     # Pareto pairs
     parts.append("<h2>Pareto front, pairs of objectives</h2>")
@@ -261,15 +320,22 @@ def build_report(store: Store, study_id: int, trajectories: bool = True) -> str:
     parts.append("<h2>Convergence</h2>")
     conv = _convergence_figure(tasks)
     parts.append(f"<img alt='convergence' src='{conv}'>" if conv else "<p class='note'>No task has finished.</p>")
-    parts.append("<table><thead><tr><th>task</th><th>task key</th><th>state</th><th>attempts</th><th>requests</th>"
-                 "<th>evaluations</th><th>result</th><th>error</th></tr></thead><tbody>")
+    from vtvl.study.convergence import verdict
+    parts.append("<table id='convergence'><thead><tr><th>task</th><th>task key</th><th>state</th><th>attempts</th>"
+                 "<th>requests</th><th>evaluations</th><th>result</th><th>gradients</th><th>projected gradient</th>"
+                 "<th>tolerance</th><th>last step</th><th>verdict</th><th>error</th></tr></thead><tbody>")
     for t in tasks:
         r = t.get("result") or {}
         opt = r.get("optimizer") or {}
-        parts.append(f"<tr><td>{t['task_id']}</td><td class='k'>{e(t['task_key'])}</td><td>{e(t['state'])}</td>"
+        conv = r.get("convergence") or {}
+        v = verdict(conv) if t["state"] == "complete" else ""
+        parts.append(f"<tr data-task-id='{t['task_id']}' data-converged='{str(conv.get('converged', '')).lower()}'>"
+                     f"<td>{t['task_id']}</td><td class='k'>{e(t['task_key'])}</td><td>{e(t['state'])}</td>"
                      f"<td>{t['attempts']}</td><td>{_fmt(opt.get('requests', ''))}</td>"
                      f"<td>{_fmt(r.get('evaluations', ''))}</td><td class='k'>{e(str(opt.get('result', '')))}</td>"
-                     f"<td class='k'>{e(t.get('error') or '')}</td></tr>")
+                     f"<td>{_fmt(conv.get('gradients', ''))}</td><td>{_fmt(conv.get('projected_gradient', ''))}</td>"
+                     f"<td>{_fmt(conv.get('tolerance', ''))}</td><td>{_fmt(conv.get('last_step', ''))}</td>"
+                     f"<td class='k'>{e(v)}</td><td class='k'>{e(t.get('error') or '')}</td></tr>")
     parts.append("</tbody></table>")
 
     # trajectories of the best point per objective

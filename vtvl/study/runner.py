@@ -84,7 +84,9 @@ def run_study(store: Store, study_id: int, executor, on_progress: Optional[Progr
 
 
 def study_summary(store: Store, study_id: int) -> dict:
-    """The study as it stands: state, task counts, evaluations, non-dominated points, hypervolume."""
+    """The study as it stands: state, task counts, evaluations, non-dominated points (with their held-out
+    records), hypervolume, every complete task's convergence verdict."""
+    from vtvl.study.convergence import verdict
     tasks = store.tasks(study_id)
     hv, ref = store.hypervolume(study_id)
     return {
@@ -95,5 +97,7 @@ def study_summary(store: Store, study_id: int) -> dict:
         "pareto": store.pareto_points(study_id), "hypervolume": hv, "reference_point": ref,
         "optimizer_requests": {t["task_key"]: (t["result"] or {}).get("optimizer", {}).get("requests")
                                for t in tasks},
+        "convergence": {t["task_key"]: verdict((t["result"] or {}).get("convergence")) for t in tasks
+                        if t["state"] == "complete"},
     }
 

@@ -75,6 +75,10 @@ makes the change (``task_start`` on a claim, ``task_done``,
 ``study_done`` when the study's last task ends, ``study_cancelled``); workers add their own (``iteration``,
 ``progress``) through :meth:`add_event`.
 
+*Held-out validation and convergence (migration 004).* A Pareto point
+carries its task's held-out validation record (``heldout``) and convergence
+record (``convergence``), NULL for points stored before version 4.
+
 *Encoding.* JSON columns carry non-finite floats explicitly as
 ``{"__float__": "inf" | "-inf" | "nan"}`` (:func:`encode` / :func:`decode`).
 """
@@ -565,7 +569,9 @@ class Store:
                 self._event(c, row[0], int(task_id), "task_done", {
                     "task_key": row[1], "objective": result.get("objective"), "feasible": result.get("feasible"),
                     "objectives": result.get("objectives"), "evaluations": result.get("evaluations"),
-                    "requests": (result.get("optimizer") or {}).get("requests")})
+                    "requests": (result.get("optimizer") or {}).get("requests"),
+                    "converged": (result.get("convergence") or {}).get("converged"),
+                    "convergence_reason": (result.get("convergence") or {}).get("reason")})
                 self._refresh_study_state(c, row[0])
         return row is not None
 
@@ -628,16 +634,22 @@ class Store:
 
     # -- Pareto points
     def add_pareto_point(self, study_id: int, task_id: int, design: dict, objectives: dict, constraints: dict,
-                         reported: dict, feasible: bool) -> None:
-        """Insert (or replace) a task's point and recompute the study's dominated flags, in one transaction."""
+                         reported: dict, feasible: bool, heldout: Optional[dict] = None,
+                         convergence: Optional[dict] = None) -> None:
+        """Insert (or replace) a task's point and recompute the study's dominated flags, in one transaction.
+        `heldout` and `convergence` are the task's validation and convergence records (migration 004)."""
         with self.transaction() as c:
             c.execute("INSERT INTO pareto_points (study_id, task_id, design_json, objectives_json, constraints_json, "
-                      "reported_json, feasible, created_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?) "
+                      "reported_json, feasible, created_at, heldout_json, convergence_json) "
+                      "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?) "
                       "ON CONFLICT (task_id) DO UPDATE SET design_json = excluded.design_json, "
                       "objectives_json = excluded.objectives_json, constraints_json = excluded.constraints_json, "
-                      "reported_json = excluded.reported_json, feasible = excluded.feasible",
+                      "reported_json = excluded.reported_json, feasible = excluded.feasible, "
+                      "heldout_json = excluded.heldout_json, convergence_json = excluded.convergence_json",
                       (int(study_id), int(task_id), encode(design), encode(objectives), encode(constraints),
-                       encode(reported), 1 if feasible else 0, time.time()))
+                       encode(reported), 1 if feasible else 0, time.time(),
+                       None if heldout is None else encode(heldout),
+                       None if convergence is None else encode(convergence)))
             self._refresh_dominance(c, int(study_id))
 
     def _refresh_dominance(self, c: sqlite3.Connection, study_id: int) -> None:
@@ -658,7 +670,7 @@ class Store:
         out = []
         for r in rows:
             d = dict(r)
-            for k in ("design", "objectives", "constraints", "reported"):
+            for k in ("design", "objectives", "constraints", "reported", "heldout", "convergence"):
                 d[k] = decode(d.pop(f"{k}_json"))
             d["feasible"], d["dominated"] = bool(d["feasible"]), bool(d["dominated"])
             out.append(d)

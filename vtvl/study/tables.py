@@ -1,5 +1,12 @@
 """The study's tables: its Pareto points and its design map flattened into rows (design.*, objective.*,
-reported.*).
+reported.*), the points with their held-out columns and convergence verdict.
+
+Held-out columns of a point, per objective metric m (:mod:`vtvl.study.heldout`):
+``train_<m>`` (the statistic on the training seeds), ``heldout_<m>`` (on the
+validation seeds), ``heldout_delta_<m>`` with ``_lo`` / ``_hi`` (the mean paired
+per-seed difference from the baseline design and its 95 % interval); then
+``converged`` and ``convergence`` (the verdict and its reason). A point of a
+store from before validation has them empty (NaN, None).
 
 Only the store and pandas at import: the service's downloads (CSV, Parquet)
 use this without importing the optimizer (the design map's aggregation is
@@ -21,13 +28,36 @@ def _flat_row(head: dict, design: dict, objectives: dict, reported: Optional[dic
     return row
 
 
+def heldout_columns(point: dict, metrics: list[str]) -> dict:
+    """The held-out and convergence columns of one Pareto point (module docstring)."""
+    nan = float("nan")
+    h = (point.get("heldout") or {}).get("metrics") or {}
+    row = {}
+    for m in metrics:
+        r = h.get(m) or {}
+        row[f"train_{m}"] = r.get("train", point["objectives"].get(m, nan))
+        row[f"heldout_{m}"] = r.get("heldout", nan)
+        row[f"heldout_delta_{m}"] = r.get("delta", nan)
+        row[f"heldout_delta_{m}_lo"] = r.get("delta_lo", nan)
+        row[f"heldout_delta_{m}_hi"] = r.get("delta_hi", nan)
+    conv = point.get("convergence")
+    row["converged"] = None if conv is None else bool(conv.get("converged"))
+    from vtvl.study.convergence import verdict
+    row["convergence"] = verdict(conv)
+    return row
+
+
 def pareto_frame(store: Store, study_id: int, all_points: bool = False):
-    """The study's Pareto points as a DataFrame: design, objectives, feasibility, reported columns."""
+    """The study's Pareto points as a DataFrame: design, objectives, feasibility, reported columns, then the
+    held-out and convergence columns."""
     import pandas as pd
+    metrics = [o["metric"] for o in store.study_spec(study_id)["objectives"]]
     rows = []
     for p in store.pareto_points(study_id, non_dominated_only=not all_points):
-        rows.append(_flat_row({"task_id": p["task_id"], "feasible": p["feasible"], "dominated": p["dominated"]},
-                              p["design"], p["objectives"], p["reported"]))
+        row = _flat_row({"task_id": p["task_id"], "feasible": p["feasible"], "dominated": p["dominated"]},
+                        p["design"], p["objectives"], p["reported"])
+        row.update(heldout_columns(p, metrics))
+        rows.append(row)
     return pd.DataFrame(rows)
 
 

@@ -34,10 +34,19 @@ def study_view(store: Store, row: dict) -> dict[str, Any]:
         rt = {"task_id": t["task_id"], "task_key": t["task_key"], "attempts": t["attempts"],
               "lease_owner": t["lease_owner"], "iteration": d.get("iteration"),
               "evaluations_done": d.get("evaluations_done"), "evaluations_total": d.get("evaluations_total"),
-              "best_objective": d.get("best_objective")}
+              "best_objective": d.get("best_objective"), "seconds_left": d.get("seconds_left"),
+              "seconds_per_evaluation": d.get("seconds_per_evaluation")}
         if rt["evaluations_done"] is not None and rt["evaluations_total"]:
             frac += min(1.0, rt["evaluations_done"] / rt["evaluations_total"])
         running.append(rt)
+    # time left: the running tasks' own estimates, and the pending ones at the running tasks' pace
+    lefts = [r["seconds_left"] for r in running if isinstance(r.get("seconds_left"), (int, float))]
+    seconds_left = None
+    if lefts:
+        per_task = [r["evaluations_total"] * r["seconds_per_evaluation"] for r in running
+                    if r.get("evaluations_total") and isinstance(r.get("seconds_per_evaluation"), (int, float))]
+        pending = counts["pending"] * (sum(per_task) / len(per_task) if per_task else 0.0) / max(1, len(running))
+        seconds_left = max(lefts) + pending
     points = store.pareto_points(sid)
     best = []
     for m in names:
@@ -62,7 +71,8 @@ def study_view(store: Store, row: dict) -> dict[str, Any]:
                      "evaluations_stored": int(row.get("evaluations_stored") or 0),
                      "evaluations_planned": row.get("evaluations_total"),
                      "flight_seconds_planned": row.get("flight_seconds_planned"),
-                     "last_event_id": store.last_event_id(sid), "running": running},
+                     "last_event_id": store.last_event_id(sid), "running": running,
+                     "seconds_left": seconds_left},
         "best": best,
         "pareto": {"points": len(points), "hypervolume": hv, "reference_point": list(ref or [])},
         "errors": errors,

@@ -311,12 +311,30 @@ def pareto_parquet(store: StoreDep, study_id: StudyId, who: CurrentPrincipal, al
 @router.get("/{study_id}/pareto.json", response_model=ParetoJson, responses={**AUTH, **NOT_FOUND})
 def pareto_json(store: StoreDep, study_id: StudyId, who: CurrentPrincipal, all: AllPoints = False) -> ParetoJson:
     """The points with everything the store holds (non-finite numbers as null, like every response)."""
+    from vtvl.study.convergence import verdict
+    from vtvl.study.tables import heldout_columns
     _study_row(store, study_id, who)
     pts = store.pareto_points(study_id, non_dominated_only=not all)
+    names = [o["metric"] for o in store.study_spec(study_id)["objectives"]]
+    tasks = []
+    for t in store.tasks(study_id):
+        conv = (t.get("result") or {}).get("convergence") if t["state"] == "complete" else None
+        tasks.append({"task_id": t["task_id"], "task_key": t["task_key"], "state": t["state"],
+                      "converged": None if conv is None else bool(conv.get("converged")), "convergence": conv,
+                      "verdict": verdict(conv) if t["state"] == "complete" else t["state"]})
+    ev = None
+    front = pts if not all else store.pareto_points(study_id)
+    if front:
+        from vtvl.study.export import select_point
+        from vtvl.study.heldout import export_verdict
+        v = export_verdict(front, select_point(store, study_id)["task_id"])
+        ev = {k: v[k] for k in ("export", "reason", "better", "worse", "alpha")}
     return ParetoJson.model_validate(finite({
-        "study_id": study_id, "objectives": [o["metric"] for o in store.study_spec(study_id)["objectives"]],
-        "points": [{k: p[k] for k in ("task_id", "design", "objectives", "constraints", "reported", "feasible",
-                                      "dominated")} for p in pts]}))
+        "study_id": study_id, "objectives": names,
+        "points": [{**{k: p[k] for k in ("task_id", "design", "objectives", "constraints", "reported", "feasible",
+                                         "dominated", "heldout", "convergence")},
+                    "heldout_columns": heldout_columns(p, names)} for p in pts],
+        "tasks": tasks, "export_verdict": ev}))
 
 
 @router.get("/{study_id}/report", response_class=HTMLResponse, responses={**AUTH, **NOT_FOUND})
