@@ -205,7 +205,7 @@ def _heldout_section(store: Store, study_id: int, front: list[dict], names: list
                          f"{_fmt(r.get('delta_hi'))}]</td><td>{_fmt(r.get('rel_pct'))} % "
                          f"[{_fmt(r.get('rel_lo_pct'))}, {_fmt(r.get('rel_hi_pct'))}]</td>")
         st = h["stable"]
-        out.append(f"<tr data-task-id='{p['task_id']}'><td>task {p['task_id']}</td>" + "".join(cells)
+        out.append(f"<tr data-heldout-task='{p['task_id']}'><td>task {p['task_id']}</td>" + "".join(cells)
                    + f"<td>{st['design']} of {st['of']}</td><td>{_fmt(st['cp_lower'])}</td></tr>")
     out.append("</tbody></table>")
     try:
@@ -329,7 +329,7 @@ def build_report(store: Store, study_id: int, trajectories: bool = True) -> str:
         opt = r.get("optimizer") or {}
         conv = r.get("convergence") or {}
         v = verdict(conv) if t["state"] == "complete" else ""
-        parts.append(f"<tr data-task-id='{t['task_id']}' data-converged='{str(conv.get('converged', '')).lower()}'>"
+        parts.append(f"<tr data-convergence-task='{t['task_id']}' data-converged='{str(conv.get('converged', '')).lower()}'>"
                      f"<td>{t['task_id']}</td><td class='k'>{e(t['task_key'])}</td><td>{e(t['state'])}</td>"
                      f"<td>{t['attempts']}</td><td>{_fmt(opt.get('requests', ''))}</td>"
                      f"<td>{_fmt(r.get('evaluations', ''))}</td><td class='k'>{e(str(opt.get('result', '')))}</td>"
