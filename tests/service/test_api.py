@@ -267,6 +267,12 @@ def test_events_replay_and_resume_from_last_event_id(client, finished):
     assert evs[-1]["event"] == "study_done" and evs[-1]["data"]["state"] == "complete"
     kinds = [e["event"] for e in evs]
     assert kinds.count("task_start") == 4 and kinds.count("task_done") == 4 and "iteration" in kinds
+    # issue 17: progress says the time left (at the measured rate, once an evaluation was computed), and a
+    # finished task its convergence verdict
+    its = [e["data"] for e in evs if e["event"] == "iteration"]
+    assert all("seconds_left" in d for d in its) and any(isinstance(d["seconds_left"], float) for d in its)
+    assert all(isinstance(e["data"]["converged"], bool) and e["data"]["convergence_reason"]
+               for e in evs if e["event"] == "task_done")
     cut = evs[len(evs) // 2]["id"]
     rest = sse(client.get(f"/v1/studies/{finished}/events", headers={"Last-Event-ID": str(cut)}).text)
     assert [e["id"] for e in rest] == [e["id"] for e in evs if e["id"] > cut]
@@ -293,6 +299,23 @@ def test_pareto_downloads_agree_with_the_store(client, finished):
     assert js["objectives"] == ["f1", "f2"] and [p["task_id"] for p in js["points"]] == [p["task_id"] for p in front]
     every = json.loads(client.get(f"/v1/studies/{finished}/pareto.json?all=true").text)
     assert len(every["points"]) == 4
+    # issue 17: the held-out columns and the convergence verdict, in the CSV, the Parquet and the JSON
+    for p, jp in zip(front, js["points"]):
+        row = df[df.task_id == p["task_id"]].iloc[0]
+        for m in ("f1", "f2"):
+            h = p["heldout"]["metrics"][m]
+            assert row[f"train_{m}"] == pytest.approx(h["train"], rel=1e-12)
+            assert row[f"heldout_{m}"] == pytest.approx(h["heldout"], rel=1e-12)
+            for suffix, key in (("", "delta"), ("_lo", "delta_lo"), ("_hi", "delta_hi")):
+                assert row[f"heldout_delta_{m}{suffix}"] == pytest.approx(h[key], rel=1e-12, abs=1e-15)
+                assert jp["heldout_columns"][f"heldout_delta_{m}{suffix}"] == pytest.approx(h[key], rel=1e-12,
+                                                                                              abs=1e-15)
+        assert jp["heldout"]["seeds"] == p["heldout"]["seeds"] and jp["convergence"] == p["convergence"]
+        assert str(row["converged"]) == str(p["convergence"]["converged"])
+    assert {"heldout_f1", "heldout_delta_f2_hi", "convergence"} <= set(pq.columns)
+    assert {t["task_id"] for t in js["tasks"]} >= {p["task_id"] for p in front}
+    assert all(t["verdict"].startswith(("converged", "not converged")) for t in js["tasks"] if t["state"] == "complete")
+    assert js["export_verdict"]["reason"]
 
 
 class _Rows(HTMLParser):

@@ -1,8 +1,11 @@
 """Issue 19, finding 1 (submission side): work per study and per token is bounded.
 
 The cost of a study is its planned flights (the planner's evaluations: per
-optimizer request (1 + variables) x seeds for SLSQP, times the requests,
-times the tasks) times the simulated seconds of one flight. Above the
+optimizer request (1 + variables) x seeds for SLSQP, times the requests; the
+roughness estimate, at most 1 + variables x (9 x 4 + 4) points x seeds; the
+convergence test's gradient, variables x seeds; the held-out validation,
+design and baseline on each of the 20 validation seeds (issue 17); times the
+tasks) times the simulated seconds of one flight. Above the
 service's bounds the submission is a 422 that names the numbers; so is a
 flight longer than the service flies. The numbers are recomputed here from
 the study itself (an independent count), not read back from the service.
@@ -25,6 +28,13 @@ def wide(n_vars: int, n_seeds: int, max_evals: int, name: str = "wide") -> dict:
     return doc
 
 
+def planned(n_vars: int, n_seeds: int, max_evals: int, tasks: int = 2, validation: int = 20) -> int:
+    """The flights a study may ask for, counted from the rule in the module docstring."""
+    optimizer = max_evals * (1 + n_vars) * n_seeds
+    roughness = (1 + n_vars * (9 * 4 + 4)) * n_seeds
+    return tasks * (optimizer + roughness + n_vars * n_seeds + 2 * validation)
+
+
 def numbers(text: str) -> list[float]:
     return [float(x) for x in re.findall(r"\d+(?:\.\d+)?(?:e[+-]?\d+)?", text)]
 
@@ -35,11 +45,11 @@ def test_a_study_over_the_flight_second_bound_is_422_naming_the_numbers(make_cli
     r = c.post("/v1/studies", json=wide(300, 64, 500))
     assert r.status_code == 422, r.text
     (d,) = r.json()["detail"]
-    flights = 2 * 500 * (1 + 300) * 64  # tasks x requests x (1 + variables) x seeds
+    flights = planned(300, 64, 500)
     cost = flights * 60.0  # the paper scenario's 60 s
     assert d["path"] == "optimizer.max_evaluations" and d["type"] == "cost_limit"
     nums = numbers(d["msg"])
-    assert flights in nums and 60 in nums and 1e6 in nums, d["msg"]
+    assert flights in nums and 60 in nums and 1e6 in nums and 40 in nums, d["msg"]  # 40: held-out flights
     assert any(abs(x - cost) / cost < 1e-3 for x in nums), (cost, d["msg"])
     assert Store(c.app.state.config.db).query_studies()[1] == 0
     # the same study made small enough passes
@@ -48,7 +58,7 @@ def test_a_study_over_the_flight_second_bound_is_422_naming_the_numbers(make_cli
 
 
 def test_the_per_token_bound_sums_the_queued_studies(make_client):
-    one = 2 * 10 * (1 + 2) * 2 * 60.0  # the cost of wide(2, 2, 10)
+    one = planned(2, 2, 10) * 60.0  # the cost of wide(2, 2, 10)
     c = make_client(max_flight_seconds_per_token=2.5 * one, max_flight_seconds_per_study=10 * one)
     assert c.post("/v1/studies", json=wide(2, 2, 10, "a")).status_code == 201
     assert c.post("/v1/studies", json=wide(2, 2, 10, "b")).status_code == 201
