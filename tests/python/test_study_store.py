@@ -146,3 +146,41 @@ def test_hypervolume_exact_in_2d_and_3d():
     assert hypervolume(pts, (1.1, 1.1, 1.1)) == pytest.approx(_hv_by_grid(pts, (1.1, 1.1, 1.1)), rel=0.03)
     for p in front:
         assert not any(dominates(q, p) for q in pts)
+
+
+def test_a_store_of_version_3_migrates_to_held_out_columns(tmp_path):
+    """A store file written before issue 17 (migrations 001-003 only, a Pareto point in it) opens at the newest
+    version; its point reads back with no held-out or convergence record, and its tables and CLI say so."""
+    import sqlite3
+
+    from study_helpers import rosenbrock
+    from vtvl.study.model import load_study
+    from vtvl.study.plan import code_version, plan_tasks
+    from vtvl.study.store import _statements
+    path = tmp_path / "old.db"
+    conn = sqlite3.connect(path, isolation_level=None)
+    for n, p in migrations():
+        if n <= 3:
+            for stmt in _statements(p.read_text()):
+                conn.execute(stmt)
+            conn.execute(f"PRAGMA user_version = {n}")
+    rs = load_study(rosenbrock())
+    conn.execute("INSERT INTO studies (name, study_hash, spec_json, code_version, created_at, updated_at) "
+                 "VALUES (?, ?, ?, ?, 0, 0)", (rs.name, rs.hash, encode(rs.resolved_doc), code_version()))
+    key, spec = plan_tasks(rs)[0]
+    conn.execute("INSERT INTO tasks (study_id, task_key, spec_json, created_at, state) VALUES (1, ?, ?, 0, "
+                 "'complete')", (key, encode(spec)))
+    conn.execute("INSERT INTO pareto_points (study_id, task_id, design_json, objectives_json, constraints_json, "
+                 "reported_json, feasible, created_at) VALUES (1, 1, ?, ?, '{}', '{}', 1, 0)",
+                 (encode({"x": 0.5, "y": 0.2}), encode({"f": 1.25})))
+    conn.close()
+    store = Store(path)
+    assert store.schema_version == max(n for n, _ in migrations()) >= 4
+    (p,) = store.pareto_points(1)
+    assert p["heldout"] is None and p["convergence"] is None and p["objectives"] == {"f": 1.25}
+    from vtvl.study.tables import pareto_frame
+    row = pareto_frame(store, 1).iloc[0]
+    assert row["train_f"] == 1.25 and math.isnan(row["heldout_f"]) and row["convergence"].startswith("unknown")
+    from vtvl.study.export import ExportRefused, export_design
+    with pytest.raises(ExportRefused, match="no held-out validation"):
+        export_design(store, 1, controller_file=tmp_path / "c.json")

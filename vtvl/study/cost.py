@@ -87,7 +87,7 @@ def describe(est: dict) -> str:
         lines.append(f"  budget: {est['requests_budget']} optimizer requests a task; converging takes about "
                      f"{est['requests_to_converge']} (4 (n + 1) for SLSQP, 10 (n + 1) derivative-free): "
                      f"optimizer.max_evaluations = {est['requests_to_converge']} would take at most "
-                     f"{_t(est['seconds_to_converge'])}; expect 'not converged'")
+                     f"{_t(est['seconds_to_converge'])}; the task may end 'not converged'")
     else:
         lines.append(f"  budget: {est['requests_budget']} optimizer requests a task (converging takes about "
                      f"{est['requests_to_converge']})")
