@@ -6,8 +6,10 @@
 The loop: claim one task, run it through the lifecycle every runner shares
 (:class:`vtvl.study.lifecycle.TaskRunner`: lease, heartbeat, the checks for
 cancel, shutdown and a lost lease, the result stored only while the lease
-holds), claim the next. Progress events (one per optimizer request, and a
-``progress`` event at most once a second while a batch of evaluations runs)
+holds), claim the next. Progress events (one per optimizer request, a ``progress`` event at most
+once a second while a batch of evaluations runs, both with ``seconds_left``,
+and a ``heldout`` event with the task's held-out figures and convergence
+verdict)
 are stored in the database and published on LCM (``--lcm URL``) on the
 study's channel; the lifecycle events the store writes itself (task start /
 done / failed, study done) are published after the change.
@@ -112,6 +114,11 @@ class Worker:
                     "task_key": task["task_key"], "best_objective": last["best"],
                     "evaluations_done": ev["evaluations_done"], "evaluations_total": ev["evaluations_total"],
                     "seconds_left": ev.get("seconds_left"), "seconds_per_evaluation": ev.get("seconds_per_evaluation")})
+            elif kind == "heldout":  # the task's optimum on the validation seeds, and its convergence verdict
+                self._event(sid, tid, "heldout", {
+                    "task_key": task["task_key"], "converged": ev["converged"],
+                    "convergence_reason": ev["convergence_reason"], "heldout": ev["heldout"],
+                    "evaluations_done": ev["evaluations_done"], "evaluations_total": ev["evaluations_total"]})
 
         out = self.runner.run(task, on_progress)
         if out.state == "failed":

@@ -67,8 +67,9 @@ def _cobyla_doc(max_evaluations: int) -> dict:
 
 
 def test_a_result_the_store_refuses_after_the_lease_was_lost_is_not_done(tmp_path):
-    """The lease goes to another owner after the optimizer's last request: no check comes after it, so the
-    store's complete_task is what refuses the result, and the runner must not count it."""
+    """The lease goes to another owner after the task's last evaluations (the held-out validation after the
+    optimizer's last request): no check comes after it, so the store's complete_task is what refuses the
+    result, and the runner must not count it."""
     n = 4
     db = tmp_path / "l.db"
     store = Store(db)
@@ -77,8 +78,8 @@ def test_a_result_the_store_refuses_after_the_lease_was_lost_is_not_done(tmp_pat
     thief = Store(db)
     stolen = []
 
-    def on_progress(ev):  # the last request: the lease (expired, never renewed) goes to another worker
-        if ev["event"] == "iteration" and ev["iteration"] == n:
+    def on_progress(ev):  # after the last batch: the lease (expired, never renewed) goes to another worker
+        if ev["event"] == "heldout":
             stolen.append(thief.claim_task("thief", 600, task_id=t["task_id"]))
 
     with InlineExecutor() as ex:

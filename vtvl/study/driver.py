@@ -122,11 +122,14 @@ def solve_task(rs: ResolvedStudy, task: dict, store: Store, executor,
                               problem.gradients, requests, steps, info["result"])
     info["converged"] = conv["converged"]
     held = heldout.validate(problem, res.values, res.objectives, res.objective_se)
+    problem._emit({"event": "heldout", "converged": conv["converged"], "convergence_reason": conv["reason"],
+                   "heldout": {m: {k: r[k] for k in ("train", "heldout", "delta", "delta_lo", "delta_hi")}
+                               for m, r in held["metrics"].items()}})
     result = {
         "task_key": task["task_key"], "pareto": problem.request, "fixed": problem.fixed,
         "design": res.values, "z": [float(x) for x in z_best], "objective": res.scalar,
         "objectives": res.objectives, "constraints": res.constraints, "feasible": res.feasible,
-        "optimizer": {**info, "algorithm": rs.study.optimizer.algorithm, "requests": problem.requests},
+        "optimizer": {**info, "algorithm": rs.study.optimizer.algorithm, "requests": requests},
         "objective_se": res.objective_se, "convergence": conv, "heldout": held,
         "noise": [{k: v for k, v in d.items() if k != "levels"} for d in problem.noise],
         "evaluations": len(problem.keys_seen), "seeds": problem.seeds, "history": problem.history,
