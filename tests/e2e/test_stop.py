@@ -35,7 +35,7 @@ def long_flight_study(name: str, seeds=(0,)) -> dict:
     return {
         "schema": "vtvl.study/1", "name": name,
         "base": {"scenario_label": "I", "estimator": "truth", "duration_s": FLIGHT_S},
-        "seeds": list(seeds),
+        "seeds": list(seeds), "validation_seeds": [101, 102],  # few held-out flights: each runs to its limit
         "variables": [{"name": "w", "path": "controller.nmpc.weights.output.position[0]", "mode": "scale",
                        "lower": 0.5, "upper": 2.0, "initial": 1.0}],
         "objectives": [{"metric": "fuel_used_kg"}],

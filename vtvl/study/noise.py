@@ -34,7 +34,9 @@ at the task's start point z0 (unit-box coordinates), and chooses the step:
    At a box edge a forward step goes backward, and a central difference that
    would leave the box is one-sided with the forward step.
 
-Each round of the estimate is one batch of evaluations (every variable's
+When the start point itself failed on a seed there is nothing to measure:
+the step is then ``FALLBACK_STEP`` (1e-2, the old fixed default) and the
+record says why. Each round of the estimate is one batch of evaluations (every variable's
 points at once, times the training seeds); the estimate costs about
 ``(9 + 4) n`` points per task, and the same at every replay (the
 evaluations are cached). :func:`gradient_error` is the error the chosen step
@@ -56,6 +58,7 @@ TAU = 100.0                        # a difference counts when it is this many ti
 H_CURVATURE = (1e-6, 0.2)
 H_STEP = (1e-8, 0.1)
 ROUNDING = 2.2e-16
+FALLBACK_STEP = 1e-2               # when the start point failed and nothing could be measured
 
 Batch = Callable[[list[np.ndarray]], list[float]]
 

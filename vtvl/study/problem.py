@@ -323,7 +323,14 @@ class TaskProblem:
             self.noise = [{"fixed": True, "h_used": float(h), "gradient_error": 0.0, "eps_f": None}
                           for h in self.steps]
             return self.noise
-        f0 = self.evaluate_points([np.asarray(z0, float)])[0].scalar
+        start = self.evaluate_points([np.asarray(z0, float)])[0]
+        if start.failed_seeds or not math.isfinite(start.scalar):  # nothing to measure the roughness of
+            why = f"the start point failed on {start.failed_seeds} of {len(self.seeds)} seeds"
+            self.noise = [{"fixed": bool(h), "h_used": float(h or noise_mod.FALLBACK_STEP), "gradient_error": 0.0,
+                           "eps_f": None, "skipped": why} for h in self.fixed_steps]
+            self.steps[:] = self.forward_steps[:] = [d["h_used"] for d in self.noise]
+            return self.noise
+        f0 = start.scalar
         self.noise = noise_mod.estimate(lambda pts: [r.scalar for r in self.evaluate_points(pts)], z0, f0,
                                         self.difference)
         for i, d in enumerate(self.noise):
