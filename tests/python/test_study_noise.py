@@ -117,3 +117,17 @@ def test_a_budget_starved_task_is_not_converged(tmp_path, local):
     assert p["convergence"] == c
     from vtvl.study.runner import study_summary
     assert study_summary(store, sid)["convergence"][t["task_key"]].startswith("not converged: projected gradient")
+
+
+def test_central_differences_take_the_cube_root_rule_and_reach_the_optimum(tmp_path, local):
+    """The bowl's third derivative is zero: the noise hides it, its bound 100 eps_f / (2 h^3) gives the
+    step, and a central-difference SLSQP still ends at z*."""
+    doc = copy.deepcopy(ROUGH)
+    doc["variables"][0]["values"] = [-4]
+    doc["optimizer"]["fd_difference"] = "central"
+    (r,) = _results(tmp_path, doc, "central", local).values()
+    for d in r["noise"]:
+        assert 1e-4 / 2 <= d["eps_f"] <= 2e-4 and d["f3_source"] == "bound"
+        assert d["h_used"] == pytest.approx(min(0.1, (3 * d["eps_f"] / d["f3"]) ** (1 / 3)), rel=1e-12)
+    assert _distance(r) < 0.02 and r["convergence"]["converged"]
+    assert "f" in r["objective_se"]  # each objective's standard error beside it

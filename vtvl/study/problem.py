@@ -243,6 +243,7 @@ class TaskProblem:
                 reported[name + ("_max" if name.endswith("p99") or name.endswith("p99_s") else "_mean")] = \
                     _stat(xs, "max" if "p99" in name else "mean")
         reported.update(dq)
+        reported.update({f"{m}_se": v for m, v in objective_se.items()})  # each objective's standard error
         reported["wall_time_s_mean"] = _stat([r["wall_time_s"] for r in recs if r.get("wall_time_s") is not None],
                                              "mean")
         res = DesignResult(values, objectives, constraints, reported, failed, objective_se)
