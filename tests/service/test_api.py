@@ -75,6 +75,11 @@ def test_submit_returns_id_and_location_and_is_idempotent(client, doc):
     (lambda d: d["base"].update(controller="../../../../etc/hosts"), "base.controller"),
     (lambda d: d["optimizer"].update(max_evaluations=10 ** 6), "optimizer.max_evaluations"),
     (lambda d: d["pareto"]["weighted_sum"].update(divisions=10 ** 6), "pareto.weighted_sum.divisions"),
+    # issue 17: the planner's seed rules and the held-out seeds, with their field
+    (lambda d: d["objectives"][0].update(statistic="p90"), "objectives[0].statistic"),
+    (lambda d: d.update(validation_seeds=[0, 5]), "validation_seeds[0]"),
+    (lambda d: d.update(constraints=[{"quantity": "stable", "statistic": "probability", "lower": 0.95}]),
+     "constraints[0].statistic"),
 ])
 def test_submit_refuses_bad_studies_with_the_field_path(client, doc, mutate, path):
     mutate(doc)

@@ -147,6 +147,9 @@ def check_limits(rs, n_tasks: int, cfg: ServiceConfig) -> None:
                                                        f"{cfg.max_evaluations_per_task} (this service's limit)")
     if len(st.monte_carlo_seeds) > cfg.max_seeds:
         raise SubmitError("seeds", f"{len(st.monte_carlo_seeds)} seeds; this service runs at most {cfg.max_seeds}")
+    if len(st.heldout_seeds) > cfg.max_seeds:
+        raise SubmitError("validation_seeds", f"{len(st.heldout_seeds)} validation seeds; this service runs at most "
+                                              f"{cfg.max_seeds}")
     if n_tasks > cfg.max_tasks_per_study:
         raise SubmitError("pareto", f"the study makes {n_tasks} tasks (integer values x Pareto points); this "
                                     f"service takes at most {cfg.max_tasks_per_study}")
@@ -224,6 +227,9 @@ def prepare(doc: Any, cfg: ServiceConfig):
     if n_int > cfg.max_tasks_per_study:
         raise SubmitError("variables", f"the integer variables make {n_int} combinations; this service takes at "
                                        f"most {cfg.max_tasks_per_study} tasks")
-    tasks = plan_tasks(rs)
+    try:
+        tasks = plan_tasks(rs)  # refuses statistics the seeds cannot support, naming the field
+    except StudyFileError as e:
+        raise SubmitError(e.path, relative_paths(e.reason, cfg)) from None
     check_limits(rs, len(tasks), cfg)
     return rs, tasks
