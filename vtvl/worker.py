@@ -10,8 +10,10 @@ holds), claim the next. Beside that loop a thread runs the flights on demand
 the dashboard asks for (the store's ``flight_jobs`` queue,
 :mod:`vtvl.study.flight`): one flight each, bounded by the study's flight
 length, and someone is waiting for them, so they do not wait for a task to end.
-Progress events (one per optimizer request, and a
-``progress`` event at most once a second while a batch of evaluations runs)
+Progress events (one per optimizer request, a ``progress`` event at most
+once a second while a batch of evaluations runs, both with ``seconds_left``,
+and a ``heldout`` event with the task's held-out figures and convergence
+verdict)
 are stored in the database and published on LCM (``--lcm URL``) on the
 study's channel; the lifecycle events the store writes itself (task start /
 done / failed, study done) are published after the change.
@@ -107,12 +109,19 @@ class Worker:
                 self._event(sid, tid, "iteration", {
                     "task_key": task["task_key"], "iteration": ev["iteration"], "objective": ev["objective"],
                     "feasible": ev["feasible"], "best_objective": ev.get("best_objective"),
-                    "evaluations_done": ev["evaluations_done"], "evaluations_total": ev["evaluations_total"]})
+                    "evaluations_done": ev["evaluations_done"], "evaluations_total": ev["evaluations_total"],
+                    "seconds_left": ev.get("seconds_left"), "seconds_per_evaluation": ev.get("seconds_per_evaluation")})
                 last["t"] = time.monotonic()
             elif kind == "evaluation" and time.monotonic() - last["t"] >= 1.0:
                 last["t"] = time.monotonic()
                 self._event(sid, tid, "progress", {
                     "task_key": task["task_key"], "best_objective": last["best"],
+                    "evaluations_done": ev["evaluations_done"], "evaluations_total": ev["evaluations_total"],
+                    "seconds_left": ev.get("seconds_left"), "seconds_per_evaluation": ev.get("seconds_per_evaluation")})
+            elif kind == "heldout":  # the task's optimum on the validation seeds, and its convergence verdict
+                self._event(sid, tid, "heldout", {
+                    "task_key": task["task_key"], "converged": ev["converged"],
+                    "convergence_reason": ev["convergence_reason"], "heldout": ev["heldout"],
                     "evaluations_done": ev["evaluations_done"], "evaluations_total": ev["evaluations_total"]})
 
         out = self.runner.run(task, on_progress)
