@@ -57,7 +57,12 @@ def test_designs_is_one_columnar_payload_of_every_evaluated_design(client):
     # every task optimum is a design of the map, named in optima
     tids = sorted(t for o in d["optima"].values() for t in o["task_ids"])
     assert tids == sorted(p["task_id"] for p in store.pareto_points(sid, non_dominated_only=False))
-    assert all(o["figures"] == {} for o in d["optima"].values())  # no held-out validation in this study
+    # the held-out figures of each optimum (the study's default validation seeds) are its Pareto point's record
+    points = {p["task_id"]: p for p in store.pareto_points(sid, non_dominated_only=False)}
+    for o in d["optima"].values():
+        h = points[o["task_ids"][0]]["heldout"]["metrics"]
+        assert h and o["figures"]["heldout_f1"] == h["f1"]["heldout"]
+        assert o["figures"]["heldout_delta_f2_lo"] == h["f2"]["delta_lo"]
     # the ETag: unchanged study, 304
     again = client.get(f"/v1/studies/{sid}/designs", headers={"If-None-Match": r.headers["etag"]})
     assert again.status_code == 304 and again.content == b""
@@ -82,7 +87,8 @@ def test_tasks_route_lists_every_task_with_its_result(client):
         assert t["state"] == "complete" == s["state"] and t["attempts"] == s["attempts"] == 1
         assert t["requests"] == s["result"]["optimizer"]["requests"] > 0
         assert t["result"] == s["result"]["optimizer"]["result"] and t["objective"] == s["result"]["objective"]
-        assert t["convergence"] is None
+        # vtvl's convergence record of the task (#17), as stored
+        assert t["convergence"] == s["result"]["convergence"] and isinstance(t["convergence"]["converged"], bool)
 
 
 def test_list_items_carry_objectives_and_progress(client):
@@ -92,7 +98,7 @@ def test_list_items_carry_objectives_and_progress(client):
     p = item["progress"]
     assert p["tasks_total"] == p["tasks_ended"] == 4 and p["fraction"] == 1.0
     assert p["evaluations_stored"] == client.app.state.store.count_evaluations(sid) > 0
-    assert p["time_left_s"] is None
+    assert p["seconds_left"] is None
 
 
 def test_me_tells_the_scope(auth_client, client):

@@ -49,8 +49,9 @@ class ProgressSummary(BaseModel):
                                         "evaluation fractions)")
     evaluations_stored: int
     evaluations_planned: Optional[int]
-    time_left_s: Optional[float] = Field(None, description="the planner's cost model's estimate of the time to "
-                                                           "the study's end [s], where it has one")
+    seconds_left: Optional[float] = Field(None, description="time left of the study [s]: the running tasks' cost-"
+                                                            "model estimates at their measured pace and the pending "
+                                                            "ones at the same pace; null until a task has one")
 
 
 class StudySummary(BaseModel):
@@ -93,8 +94,6 @@ class Progress(ProgressSummary):
                                                                       "flights x simulated seconds a flight")
     last_event_id: int = Field(description="the newest stored event (SSE id)")
     running: list[RunningTask]
-    seconds_left: Optional[float] = Field(None, description="time left of the study: the running tasks' and the "
-                                                            "pending ones at the same pace")
 
 
 class BestPoint(BaseModel):

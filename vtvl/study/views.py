@@ -24,29 +24,9 @@ def study_view(store: Store, row: dict) -> dict[str, Any]:
     tasks = store.task_states(sid)
     counts = {k: sum(1 for t in tasks if t["state"] == k) for k in COUNTED}
     names = [o["metric"] for o in spec["objectives"]]
-    running = []
-    frac = float(counts["complete"] + counts["failed"])
-    for t in tasks:
-        if t["state"] != "running":
-            continue
-        ev = store.newest_task_event(t["task_id"], ("iteration", "progress"))
-        d = ev["data"] if ev else {}
-        rt = {"task_id": t["task_id"], "task_key": t["task_key"], "attempts": t["attempts"],
-              "lease_owner": t["lease_owner"], "iteration": d.get("iteration"),
-              "evaluations_done": d.get("evaluations_done"), "evaluations_total": d.get("evaluations_total"),
-              "best_objective": d.get("best_objective"), "seconds_left": d.get("seconds_left"),
-              "seconds_per_evaluation": d.get("seconds_per_evaluation")}
-        if rt["evaluations_done"] is not None and rt["evaluations_total"]:
-            frac += min(1.0, rt["evaluations_done"] / rt["evaluations_total"])
-        running.append(rt)
-    # time left: the running tasks' own estimates, and the pending ones at the running tasks' pace
-    lefts = [r["seconds_left"] for r in running if isinstance(r.get("seconds_left"), (int, float))]
-    seconds_left = None
-    if lefts:
-        per_task = [r["evaluations_total"] * r["seconds_per_evaluation"] for r in running
-                    if r.get("evaluations_total") and isinstance(r.get("seconds_per_evaluation"), (int, float))]
-        pending = counts["pending"] * (sum(per_task) / len(per_task) if per_task else 0.0) / max(1, len(running))
-        seconds_left = max(lefts) + pending
+    running, frac = running_tasks(store, tasks)
+    frac += float(counts["complete"] + counts["failed"])
+    seconds_left = time_left(running, counts)
     points = store.pareto_points(sid)
     best = []
     for m in names:
@@ -77,3 +57,35 @@ def study_view(store: Store, row: dict) -> dict[str, Any]:
         "pareto": {"points": len(points), "hypervolume": hv, "reference_point": list(ref or [])},
         "errors": errors,
     }
+
+
+def running_tasks(store: Store, tasks: list[dict]) -> tuple[list[dict], float]:
+    """The running tasks with their newest progress (one index lookup each), and the sum of their evaluation
+    fractions."""
+    running, frac = [], 0.0
+    for t in tasks:
+        if t["state"] != "running":
+            continue
+        ev = store.newest_task_event(t["task_id"], ("iteration", "progress"))
+        d = ev["data"] if ev else {}
+        rt = {"task_id": t["task_id"], "task_key": t["task_key"], "attempts": t["attempts"],
+              "lease_owner": t["lease_owner"], "iteration": d.get("iteration"),
+              "evaluations_done": d.get("evaluations_done"), "evaluations_total": d.get("evaluations_total"),
+              "best_objective": d.get("best_objective"), "seconds_left": d.get("seconds_left"),
+              "seconds_per_evaluation": d.get("seconds_per_evaluation")}
+        if rt["evaluations_done"] is not None and rt["evaluations_total"]:
+            frac += min(1.0, rt["evaluations_done"] / rt["evaluations_total"])
+        running.append(rt)
+    return running, frac
+
+
+def time_left(running: list[dict], counts: dict) -> float | None:
+    """The study's time left [s]: the running tasks' own estimates (the cost model's, at their measured pace),
+    and the pending tasks at the running tasks' pace; None while no running task has an estimate."""
+    lefts = [r["seconds_left"] for r in running if isinstance(r.get("seconds_left"), (int, float))]
+    if not lefts:
+        return None
+    per_task = [r["evaluations_total"] * r["seconds_per_evaluation"] for r in running
+                if r.get("evaluations_total") and isinstance(r.get("seconds_per_evaluation"), (int, float))]
+    pending = counts["pending"] * (sum(per_task) / len(per_task) if per_task else 0.0) / max(1, len(running))
+    return max(lefts) + pending

@@ -133,6 +133,23 @@ def fit_candidate(problem: Problem, cand: Candidate, effects: dict, maxeval: int
     return FitResult(cand.name, cand.to_effect(x), c_fit, c_hold, n_hold, problem.evaluations - n0)
 
 
+def _golden(f, a, b, n):
+    """Golden-section search for the minimum of f on [a, b], n evaluations; the best point seen."""
+    g = (math.sqrt(5) - 1) / 2
+    c, d = b - g * (b - a), a + g * (b - a)
+    fc, fd = f(c), f(d)
+    for _ in range(max(0, n - 2)):
+        if fc <= fd:
+            b, d, fd = d, c, fc
+            c = b - g * (b - a)
+            fc = f(c)
+        else:
+            a, c, fc = c, d, fd
+            d = a + g * (b - a)
+            fd = f(d)
+    return float(c if fc <= fd else d)
+
+
 def _refine_1d(f, lo, hi, n, log=False, rounds=2):
     """Grid on [lo, hi], then two finer grids around the best point."""
     best_x, best_f = None, math.inf
@@ -171,6 +188,16 @@ def _grid_fit(problem, cand, effects, cost):
                                for k in range(len(offs))])
                 best = cand_w[np.argmin(F2, axis=0), np.arange(3)]
                 step = offs[1] - offs[0]
+            if len(problem.channels) > 3:
+                # A flight: the encoders place each half-width to a few noise widths; the body's rates see the
+                # play more sharply (the trim axis's play drives the roll gyro). Golden-section on the total
+                # cost, axis by axis, within the last grid's spacing of the encoders' best.
+                for a in range(3):
+                    def f(v, a=a):
+                        y = best.copy()
+                        y[a] = v
+                        return cost(y)
+                    best[a] = _golden(f, max(lo[a], best[a] - 2 * step), min(hi[a], best[a] + 2 * step), 10)
             return best
         # coordinate-wise grids on the total cost
         x = initial_for(cand, problem.vehicle, effects).copy()

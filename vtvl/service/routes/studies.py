@@ -19,6 +19,7 @@ from vtvl.service.deps import ConfigDep, RelayDep, ReportsDep, StoreDep
 from vtvl.service.models import (Cancelled, ParetoJson, ProgressSummary, State, StudyCreated, StudyDetail, StudyPage,
                                  StudySummary, TaskCounts, TaskList, TaskRow, finite)
 from vtvl.study.store import TERMINAL_EVENTS, Store, public_state
+from vtvl.study.views import running_tasks, time_left
 
 router = APIRouter(prefix="/v1/studies", tags=["studies"])
 log = logging.getLogger("vtvl.service")
@@ -44,9 +45,13 @@ def _study_row(store: Store, study_id: int, who: Principal) -> dict:
 def _summary(store: Store, row: dict, counts: dict) -> StudySummary:
     total = sum(counts.values())
     ended = counts["complete"] + counts["failed"]
+    seconds_left = None
+    if counts.get("running"):  # one index lookup per running task (vtvl.study.views)
+        running, _ = running_tasks(store, store.task_states(row["study_id"]))
+        seconds_left = time_left(running, counts)
     progress = ProgressSummary(tasks_total=total, tasks_ended=ended, fraction=ended / total if total else 1.0,
                                evaluations_stored=int(row.get("evaluations_stored") or 0),
-                               evaluations_planned=row.get("evaluations_total"))
+                               evaluations_planned=row.get("evaluations_total"), seconds_left=seconds_left)
     return StudySummary(id=row["study_id"], name=row["name"], owner=row.get("owner"), state=public_state(row),
                         created_at=row["created_at"], updated_at=row["updated_at"], tasks=TaskCounts(**counts),
                         objectives=[o["metric"] for o in store.study_spec(row["study_id"])["objectives"]],

@@ -15,7 +15,7 @@ export async function showStudies(view, params) {
   filter.addEventListener("change", () => { location.hash = filter.value ? `#/?state=${filter.value}` : "#/"; });
   const refresh = el("button", { id: "refresh" }, "refresh");
   refresh.addEventListener("click", () => window.dispatchEvent(new HashChangeEvent("hashchange")));
-  const timeLeft = page.items.some((s) => s.progress && s.progress.time_left_s !== null && s.progress.time_left_s !== undefined);
+  const timeLeft = page.items.some((s) => s.progress && s.progress.seconds_left !== null && s.progress.seconds_left !== undefined);
   const head = ["study", "name", "state", "owner", "objectives", "progress", ...(timeLeft ? ["time left"] : []), "created"];
   const rows = page.items.map((s) => {
     const p = s.progress;
@@ -28,7 +28,7 @@ export async function showStudies(view, params) {
       el("td", { class: "k" }, s.objectives.join(", ")),
       el("td", { class: "progress" }, [bar, el("span", {}, ` ${p.tasks_ended}/${p.tasks_total} tasks, ${p.evaluations_stored}` +
         (p.evaluations_planned ? ` of ≤ ${p.evaluations_planned}` : "") + " evaluations")]),
-      ...(timeLeft ? [el("td", { class: "time-left" }, p.time_left_s === null ? "-" : duration(p.time_left_s))] : []),
+      ...(timeLeft ? [el("td", { class: "time-left" }, p.seconds_left === null ? "-" : duration(p.seconds_left))] : []),
       el("td", {}, when(s.created_at)),
     ]);
   });

@@ -53,7 +53,7 @@ function renderSummary(s) {
     ["owner", st.owner ?? "-"], ["objectives", st.objectives.join(", ")],
     ["progress", el("span", {}, [el("div", { class: "bar" }, [el("div", { style: `width:${(100 * frac).toFixed(1)}%` })]),
       ` ${(100 * frac).toFixed(0)} %: ${p.tasks_ended}/${p.tasks_total} tasks, ${p.evaluations_stored} evaluations`])]];
-  if (p.time_left_s !== null && p.time_left_s !== undefined) items.push(["time left", el("span", { id: "time-left" }, duration(p.time_left_s))]);
+  if (p.seconds_left !== null && p.seconds_left !== undefined) items.push(["time left", el("span", { id: "time-left" }, duration(p.seconds_left))]);
   items.push(["Pareto points", `${st.pareto.points}, hypervolume ${fmt(st.pareto.hypervolume)}`]);
   document.getElementById("summary").replaceChildren(el("table", { class: "kv" }, [el("tbody", {},
     items.map(([k, v]) => el("tr", {}, [el("th", {}, k), el("td", { class: "k" }, v)])))]));
