@@ -215,6 +215,11 @@ TEST(PlantParts, ActuatorDerivativesOfFilterServoPlayAndRateLimit) {
   x(px::cmd + 1) = 1.0;
   pp::actuator_derivatives(cfg, u, x, dx);
   EXPECT_EQ(dx(px::motor + 1), 0.5);
+  // Under the limit, the rate-limited motor is the filtered command: no lag of its own.
+  x(px::motor + 1) = x(px::cmd + 1) = u(1) - 0.001;
+  pp::actuator_derivatives(cfg, u, x, dx);
+  ASSERT_LT(std::abs(dx(px::cmd + 1)), 0.5);
+  EXPECT_EQ(dx(px::motor + 1), dx(px::cmd + 1));
 }
 
 TEST(PlantParts, ThrottleDerivativesOfEq4AndSpoolDown) {

@@ -11,7 +11,7 @@
 namespace vtvl::plant_parts {
 
 namespace {
-constexpr double kFastMotorTau_s = 1e-3;  // motor time constant when only its rate limit is on
+constexpr double kFastMotorTau_s = 1e-3;  // the rate-limited motor's catch-up time (no lag of its own)
 }  // namespace
 
 Input actuator_input(const VehicleParams& veh, const PlantConfig& cfg, const Input& u_held, double throttle_command,
@@ -31,12 +31,16 @@ Vec3 actuator_derivatives(const PlantConfig& cfg, const Input& u_in, const VecX&
   for (int i = 0; i < 4; ++i) dx(px::cmd + i) = (u_in(i) - x(px::cmd + i)) / tau_f;
   Vec3 gimbal_acc;
   for (int i = 0; i < 3; ++i) {
-    // Servo motor: first-order lag and/or rate limit; without either it is the command.
+    // Servo motor: first-order lag and/or rate limit; without either it is the command. With the rate
+    // limit alone the motor is the filtered command while that turns slower than the limit (no lag), and
+    // catches up within kFastMotorTau_s after it has been held at the limit.
     double dm;
-    if (cfg.motor_lag || cfg.motor_rate_limit) {
-      const double tau = cfg.motor_lag ? cfg.motor_time_constant_s : kFastMotorTau_s;
-      dm = (x(px::cmd + i) - x(px::motor + i)) / std::max(tau, 1e-6);
+    if (cfg.motor_lag) {
+      dm = (x(px::cmd + i) - x(px::motor + i)) / std::max(cfg.motor_time_constant_s, 1e-6);
       if (cfg.motor_rate_limit) dm = std::clamp(dm, -cfg.motor_rate_limit_rad_s, cfg.motor_rate_limit_rad_s);
+    } else if (cfg.motor_rate_limit) {
+      dm = std::clamp(dx(px::cmd + i) + (x(px::cmd + i) - x(px::motor + i)) / kFastMotorTau_s,
+                      -cfg.motor_rate_limit_rad_s, cfg.motor_rate_limit_rad_s);
     } else {
       dm = dx(px::cmd + i);
     }
