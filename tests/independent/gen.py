@@ -45,10 +45,11 @@ class Actuators:
     eq. 10 servo before the play (its output the "motor"); that reading disagreed with the project's on every
     backlash and rate-limit log, bench and flight alike, and the contract's text did not decide between them (see
     the #16 closing note). Without the rate limit the motor is the filtered command itself; with it, the motor
-    follows the filtered command, never faster than the limit, and catches up within MOTOR_CATCH_UP_S.
+    follows the filtered command, never faster than the limit, and catches up with the time constant
+    MOTOR_CATCH_UP_S (docs/validation.md states 1 ms; this generator first used 2 ms, which the roll gyro sees).
     """
 
-    MOTOR_CATCH_UP_S = 0.002
+    MOTOR_CATCH_UP_S = 0.001
 
     def __init__(self, veh, effects):
         self.veh, self.eff = veh, effects

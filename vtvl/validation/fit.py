@@ -24,6 +24,19 @@ from vtvl.validation.effects import LIBRARY, Candidate, candidates_for
 
 ALPHA = 0.01
 MIN_EXPLAINED_FRACTION = 0.10
+# An effect that overrides a base value of the vehicle file (the servo's bandwidth, the spool-up constants) and
+# comes out within this fraction of that value on every parameter is the model's own value, not an effect: it
+# only soaks up what is left of a larger effect's fit.
+NOMINAL_REL = 0.02
+BASE_OVERRIDES = ("servo_dynamics", "throttle_dynamics")
+
+
+def is_nominal(cand: Candidate, vehicle: dict, x: np.ndarray) -> bool:
+    """Whether a fitted override of a base value (BASE_OVERRIDES) equals that base value within NOMINAL_REL."""
+    if cand.name not in BASE_OVERRIDES:
+        return False
+    base = initial_for(cand, vehicle, {})
+    return bool(np.all(np.abs(np.asarray(x, float) - base) <= NOMINAL_REL * np.abs(base)))
 
 
 @dataclass
@@ -210,7 +223,16 @@ def _grid_fit(problem, cand, effects, cost):
                 x[k] = _refine_1d(f, lo[k], hi[k], 13)
         return x
     f = lambda v: cost(np.array([v]))
-    return np.array([_refine_1d(f, lo[0], hi[0], 17, log=p.log_scale)])
+    x0 = _refine_1d(f, lo[0], hi[0], 17, log=p.log_scale)
+    # the last grid's spacing is a few per cent: a golden-section polish within it (the rate of a limit that is
+    # hit at every reversal is seen to a fraction of that)
+    if p.log_scale:  # _refine_1d's last spacing: a ratio of (hi / lo)^(1/256)
+        width = x0 * ((hi[0] / lo[0]) ** (1 / 256) - 1)
+    else:
+        width = (hi[0] - lo[0]) / 256
+    a, b = max(lo[0], x0 - width), min(hi[0], x0 + width)
+    x1 = _golden(f, a, b, 10)
+    return np.array([x1 if f(x1) < f(x0) else x0])
 
 
 def per_axis_one(problem, cand, effects, w3, axis):
@@ -281,7 +303,8 @@ def search(problem: Problem, max_effects: int = 4, progress=None, candidates=Non
             fr.score = fr.drop - cand.n_free * math.log(max(n_hold, 2))
             fr.explained_fraction = fr.drop / excess0
             thr = float(chi2_dist.ppf(1 - ALPHA / m, cand.n_free))
-            fr.significant = fr.drop > thr and fr.explained_fraction >= MIN_EXPLAINED_FRACTION and fr.score > 0
+            fr.significant = (fr.drop > thr and fr.explained_fraction >= MIN_EXPLAINED_FRACTION and fr.score > 0
+                              and not is_nominal(cand, problem.vehicle, cand.from_effect(fr.effect)))
             ranked.append(fr)
             if progress:
                 progress(f"  {cand.name:<20} drop {fr.drop:12.1f}  BIC score {fr.score:12.1f}  {fr.effect}")
