@@ -50,14 +50,56 @@ if(VTVL_SANITIZE)
 endif()
 
 file(GLOB_RECURSE VTVL_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/core/src/*.cpp)
-add_library(vtvl STATIC ${VTVL_CORE_SOURCES})
-target_include_directories(vtvl
+# The core compiled once, with hidden visibility: the static library (tests,
+# benchmarks, the Python extension) and the shared one (the C API) share the objects.
+add_library(vtvl_objects OBJECT ${VTVL_CORE_SOURCES})
+set_target_properties(vtvl_objects PROPERTIES CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
+target_include_directories(vtvl_objects
   PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/core/include
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/core/src)
+target_include_directories(vtvl_objects SYSTEM PUBLIC ${SUITESPARSE_INCLUDE_DIR})
+target_link_libraries(vtvl_objects PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json)
+target_compile_options(vtvl_objects PRIVATE ${VTVL_WARNINGS})
+
+add_library(vtvl STATIC $<TARGET_OBJECTS:vtvl_objects>)
+target_include_directories(vtvl PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/core/include)
 target_include_directories(vtvl SYSTEM PUBLIC ${SUITESPARSE_INCLUDE_DIR})
 target_link_libraries(vtvl PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json
   ${LDL_LIBRARY} ${AMD_LIBRARY} ${SUITESPARSECONFIG_LIBRARY})
-target_compile_options(vtvl PRIVATE ${VTVL_WARNINGS})
+
+# The flight software as a C library for onboard use (core/include/vtvl/vtvl.h):
+# libvtvl.so exporting only vtvl_* - hidden visibility, and the linker version
+# script for what visibility misses (standard-library template instances) -
+# with install rules, a pkg-config file and a CMake package config. Not in the
+# Python wheel (scikit-build-core installs only the extension and its data).
+if(NOT SKBUILD)
+  include(GNUInstallDirs)
+  include(CMakePackageConfigHelpers)
+  set(VTVL_CAPI_DIR ${CMAKE_CURRENT_SOURCE_DIR}/core/capi)
+  add_library(vtvl_shared SHARED $<TARGET_OBJECTS:vtvl_objects>)
+  set_target_properties(vtvl_shared PROPERTIES OUTPUT_NAME vtvl EXPORT_NAME vtvl
+    VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR}
+    LINK_DEPENDS ${VTVL_CAPI_DIR}/vtvl.map)
+  target_include_directories(vtvl_shared INTERFACE
+    $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/core/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+  target_link_libraries(vtvl_shared PRIVATE ${LDL_LIBRARY} ${AMD_LIBRARY} ${SUITESPARSECONFIG_LIBRARY})
+  target_link_options(vtvl_shared PRIVATE -Wl,--version-script=${VTVL_CAPI_DIR}/vtvl.map -Wl,--no-undefined)
+
+  install(TARGETS vtvl_shared EXPORT vtvlTargets
+    LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+    RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  install(FILES ${CMAKE_CURRENT_SOURCE_DIR}/core/include/vtvl/vtvl.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/vtvl)
+  file(RELATIVE_PATH VTVL_PC_TO_PREFIX /prefix/${CMAKE_INSTALL_LIBDIR}/pkgconfig /prefix)
+  configure_file(${VTVL_CAPI_DIR}/vtvl.pc.in ${CMAKE_CURRENT_BINARY_DIR}/vtvl.pc @ONLY)
+  install(FILES ${CMAKE_CURRENT_BINARY_DIR}/vtvl.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
+  install(EXPORT vtvlTargets NAMESPACE vtvl:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/vtvl)
+  configure_package_config_file(${VTVL_CAPI_DIR}/vtvlConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/vtvlConfig.cmake
+    INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/vtvl)
+  write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/vtvlConfigVersion.cmake
+    COMPATIBILITY SameMinorVersion)
+  install(FILES ${CMAKE_CURRENT_BINARY_DIR}/vtvlConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/vtvlConfigVersion.cmake
+    DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/vtvl)
+endif()
 
 if(VTVL_BUILD_TESTS)
   enable_testing()
@@ -72,6 +114,26 @@ if(VTVL_BUILD_TESTS)
     VTVL_SHARED_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/../shared/data")
   include(GoogleTest)
   gtest_discover_tests(vtvl_tests WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR} DISCOVERY_TIMEOUT 60)
+
+  # The C API as a flight team links it (tests/capi/): the library installed to a
+  # temporary prefix, a C99 program compiled through pkg-config flying the prediction
+  # model, checked bit for bit against the same loop in C++ (vtvl_capi_reference),
+  # the docs' example compiled; and the exported symbols. Registered for the
+  # non-sanitised build only: an ASan-instrumented libvtvl.so needs the sanitiser
+  # runtime preloaded into the plain C program, so there it would test the set-up,
+  # not the library (the ASan build runs the same code through vtvl_tests).
+  if(NOT VTVL_SANITIZE AND NOT SKBUILD)
+    add_executable(vtvl_capi_reference ${CMAKE_CURRENT_SOURCE_DIR}/tests/capi/capi_reference.cpp)
+    target_link_libraries(vtvl_capi_reference PRIVATE vtvl)
+    target_include_directories(vtvl_capi_reference PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/core/src)
+    # The sensor samples are computed in C and in C++: neither may fuse a multiply-add.
+    target_compile_options(vtvl_capi_reference PRIVATE ${VTVL_WARNINGS} -ffp-contract=off)
+    add_test(NAME capi_c99_program_vs_cpp
+      COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tests/capi/run_c_test.sh ${CMAKE_CURRENT_BINARY_DIR}
+              ${CMAKE_CURRENT_SOURCE_DIR} $<TARGET_FILE:vtvl_capi_reference> ${CMAKE_C_COMPILER})
+    add_test(NAME capi_exported_symbols
+      COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tests/capi/check_symbols.sh $<TARGET_FILE:vtvl_shared>)
+  endif()
 endif()
 
 if(VTVL_BUILD_BENCH)

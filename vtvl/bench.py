@@ -7,7 +7,9 @@ Parts (``--skip`` takes their names):
 
 - ``core``: Google Benchmark (build/core/vtvl_bench): the NMPC full SQP and
   RTI step along a closed-loop run on the prediction model (median and p99
-  per step from the binary's own per-step timer), and the other core items;
+  per step from the binary's own per-step timer), the C API's steps (NMPC SQP,
+  RTI feedback, EKF update, the whole flight-software step, on ten seconds of
+  the prediction model flown by vtvl_fsw), and the other core items;
 - ``casadi``: the same OCP in CasADi + IPOPT and sqpmethod + qrqp (full and
   one iteration) beside our SQP/RTI, in the same run (bench/nmpc_casadi.py),
   with the ratios;
@@ -75,7 +77,12 @@ def _error(key: str, item: str, e: BaseException) -> dict:
 # ---------------------------------------------------------------------------------------------- parts
 
 NMPC_ITEMS = {"BM_NmpcSqpStep": ("nmpc_sqp_step", "NMPC full SQP step (Google Benchmark, per step)"),
-              "BM_NmpcRtiStep": ("nmpc_rti_step", "NMPC RTI step (Google Benchmark, per step)")}
+              "BM_NmpcRtiStep": ("nmpc_rti_step", "NMPC RTI step (Google Benchmark, per step)"),
+              # the C API (bench/core/bench_capi.cpp): ten seconds of the prediction model flown by vtvl_fsw
+              "BM_CApiNmpcSqpStep": ("capi_nmpc_sqp_step", "C API vtvl_nmpc_step, SQP (per step)"),
+              "BM_CApiNmpcRtiFeedback": ("capi_nmpc_rti_feedback", "C API vtvl_nmpc_feedback, RTI feedback phase"),
+              "BM_CApiEkfUpdate": ("capi_ekf_update", "C API vtvl_ekf_update (one 0.1 s interval)"),
+              "BM_CApiFswStep": ("capi_fsw_step", "C API vtvl_fsw_step (EKF, mission, observer, NMPC, inverse)")}
 
 
 def core_benchmarks(quick: bool = False) -> list[dict]:

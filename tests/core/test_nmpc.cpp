@@ -18,48 +18,10 @@
 #include "vtvl/quaternion.hpp"
 #include "vtvl/vtvl.h"
 
-// ---- heap-allocation counter at the malloc level ----
-// test_qp.cpp owns the global operator new/delete (one definition per binary);
-// they call malloc, so counting malloc sees them and everything else. Without
-// ASan, malloc/calloc/realloc are replaced by forwarders to glibc's own
-// allocator (the documented way to replace malloc); under ASan its hooks count.
-namespace {
-std::atomic<bool> g_count_mallocs{false};
-std::atomic<long> g_mallocs{0};
-inline void note_malloc() {
-  if (g_count_mallocs.load(std::memory_order_relaxed)) g_mallocs.fetch_add(1, std::memory_order_relaxed);
-}
-}  // namespace
+#include "alloc_counter.hpp"
 
-#if defined(__SANITIZE_ADDRESS__)
-extern "C" int __sanitizer_install_malloc_and_free_hooks(void (*malloc_hook)(const volatile void*, size_t),
-                                                         void (*free_hook)(const volatile void*));
-namespace {
-void asan_malloc_hook(const volatile void*, size_t) { note_malloc(); }
-void asan_free_hook(const volatile void*) {}
-const int g_hooks_installed = __sanitizer_install_malloc_and_free_hooks(asan_malloc_hook, asan_free_hook);
-}  // namespace
-#else
-extern "C" {
-void* __libc_malloc(size_t);
-void* __libc_calloc(size_t, size_t);
-void* __libc_realloc(void*, size_t);
-void __libc_free(void*);
-void* malloc(size_t n) {
-  note_malloc();
-  return __libc_malloc(n);
-}
-void* calloc(size_t n, size_t s) {
-  note_malloc();
-  return __libc_calloc(n, s);
-}
-void* realloc(void* p, size_t n) {
-  note_malloc();
-  return __libc_realloc(p, n);
-}
-void free(void* p) { __libc_free(p); }
-}
-#endif
+using vtvl_test::g_count_mallocs;
+using vtvl_test::g_mallocs;
 
 namespace {
 
@@ -616,7 +578,16 @@ TEST(NmpcCApi, SetupStepCleanupAndMisuse) {
   const std::string cj = vtvl_test::read_json(vtvl_test::paper_file("controller.json")).dump();
   const std::string sj = vtvl_test::read_json(vtvl_test::paper_file("scenario.json")).dump();
   vtvl_nmpc_settings s;
-  vtvl_nmpc_default_settings(&s);
+  ASSERT_EQ(vtvl_nmpc_settings_from_file(cj.c_str(), &s), VTVL_OK);
+  EXPECT_EQ(s.size, sizeof(vtvl_nmpc_settings));
+  EXPECT_EQ(s.max_solve_time_s, 0.05);  // the cap the file does not set: the one meaning, a cap
+  {  // Table 1's defaults and the paper's file agree on the solver.
+    vtvl_nmpc_settings d;
+    vtvl_nmpc_default_settings(&d);
+    EXPECT_EQ(d.method, s.method);
+    EXPECT_EQ(d.max_sqp_iterations, s.max_sqp_iterations);
+    EXPECT_EQ(d.rk4_substeps, s.rk4_substeps);
+  }
   s.max_solve_time_s = 0;
   s.max_sqp_iterations = 50;  // a cold start into the 3 m/s climb ramp of the paper's reference
   vtvl_nmpc_workspace* h = nullptr;

@@ -1,5 +1,6 @@
 // The closed loop of the paper: high-fidelity plant (ECEF, wind, actuators,
-// sensors) -> estimator -> controller at 10 Hz, commands held between
+// sensors) -> the flight software (vtvl/flight_software.hpp: estimator,
+// mission, observer, controller, backlash inverse) at 10 Hz, commands held between
 // controller instants and applied after a compute delay; the reference of
 // the scenario; fuel accounting; metrics of eqs. 18-20 and a stability verdict.
 // With the controller file's actuator_compensation the gimbal commands pass a
@@ -27,31 +28,16 @@
 #include <vector>
 
 #include "vtvl/controller.hpp"
+#include "vtvl/flight_software.hpp"
 #include "vtvl/plant.hpp"
 #include "vtvl/scenario.hpp"
 #include "vtvl/vehicle.hpp"
 
 namespace vtvl {
 
-// State estimation as the closed loop sees it.
-class Estimator {
- public:
-  virtual ~Estimator() = default;
-  virtual void reset(const State& x0) = 0;
-  // All sensor samples since the last update, and the commands applied
-  // meanwhile: u_before until t_switch, u_after from then on.
-  virtual void update(double t_s, const Input& u_before, double t_switch_s, const Input& u_after,
-                      const std::vector<SensorSample>& samples) = 0;
-  virtual State state() const = 0;  // 21-state in the controller's convention
-  // Gimbal side of the backlash per axis [rad] (the NMPC's p_0 when its
-  // prediction models the play, II-naive). Default: the gimbal angles.
-  virtual Vec3 play_rad() const { return state().segment<3>(ix::gimbal); }
-};
-
+// Estimator and make_ekf_estimator: vtvl/flight_software.hpp.
 // Perfect state feedback from the plant's truth (for tests and as a bound).
 std::unique_ptr<Estimator> make_truth_estimator(const Plant& plant);
-// The EKF of section 3 with the controller file's process model.
-std::unique_ptr<Estimator> make_ekf_estimator(const VehicleParams& v, const ControllerParams& c, const Plant& plant);
 
 struct ClosedLoopConfig {
   std::string controller = "nmpc";  // "nmpc" | "pid"

@@ -1,6 +1,6 @@
-// The EKF behind the closed loop's Estimator interface.
-#include "vtvl/closed_loop.hpp"
+// The EKF behind the flight software's Estimator interface.
 #include "vtvl/ekf.hpp"
+#include "vtvl/flight_software.hpp"
 
 namespace vtvl {
 
@@ -32,7 +32,7 @@ class EkfEstimator : public Estimator {
 
 }  // namespace
 
-std::unique_ptr<Estimator> make_ekf_estimator(const VehicleParams& v, const ControllerParams& c, const Plant&) {
+std::unique_ptr<Estimator> make_ekf_estimator(const VehicleParams& v, const ControllerParams& c) {
   return std::make_unique<EkfEstimator>(v, c);
 }
 

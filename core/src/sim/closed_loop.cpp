@@ -1,4 +1,4 @@
-// The 10 Hz closed loop: plant -> estimator -> NMPC or PID+FF.
+// The 10 Hz closed loop: the plant flown by the flight software (vtvl/flight_software.hpp).
 #include "vtvl/closed_loop.hpp"
 
 #include <algorithm>
@@ -10,13 +10,11 @@
 #include <thread>
 
 #include "vtvl/errors.hpp"
+#include "vtvl/flight_software.hpp"
 #include "vtvl/mission.hpp"
+#include "vtvl/model.hpp"
 #include "vtvl/nmpc.hpp"
-#include "vtvl/pid_ff.hpp"
 #include "vtvl/scenario_case.hpp"
-#include "control/nmpc_play.hpp"
-#include "sim/backlash_inverse.hpp"
-#include "sim/disturbance_observer.hpp"
 #include "vtvl/quaternion.hpp"
 #include "vtvl/seeds.hpp"
 
@@ -121,102 +119,39 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
   const double T_end = scenario.duration_s;
   const VehicleModel model(vehicle, kStandardGravity, false);
 
-  // Flight-test mode: the flight plan and the mission manager; the
-  // controllers track the plan (as a dense piecewise-linear reference).
-  std::unique_ptr<FlightPlan> plan;
-  std::unique_ptr<MissionManager> mission;
-  Reference plan_ref;
-  auto plan_reference = [&]() {
-    Reference r;
-    for (int k = 0; k * 0.05 <= T_end + 2.0; ++k) r.waypoints.push_back({k * 0.05, plan->position(k * 0.05)});
-    return r;
-  };
-  if (flight_test) {
-    const FlightPlanLimits lim{scenario.landing.max_speed_m_s, scenario.landing.max_acceleration_m_s2,
-                               scenario.landing.terminal_descent_speed_m_s};
-    plan = std::make_unique<FlightPlan>(scenario.reference, lim, controller.mission.terminal_descent_height_m,
-                                        controller.mission.max_depth_below_target_m, T_end,
-                                        controller.mission.takeoff_hover_height_m, controller.mission.takeoff_hover_s);
-    mission = std::make_unique<MissionManager>(controller.mission, vehicle.sensors);
-    plan_ref = plan_reference();
-  }
-  const Reference& ctrl_ref = flight_test ? plan_ref : scenario.reference;
-  auto tracked = [&](double t) { return flight_test ? plan->position(t) : scenario.reference.position(t); };
-
-  // Controller.
-  std::unique_ptr<Nmpc> nmpc;
-  std::unique_ptr<PidFf> pid;
-  if (config.controller == "nmpc") {
-    NmpcSettings s = nmpc_settings(controller.nmpc);
-    s.sample_time_s = Ts;
-    if (config.nmpc_method == "rti") s.method = NmpcMethod::rti;
-    if (config.nmpc_method == "sqp") s.method = NmpcMethod::sqp;
-    // A wall-time cap makes results depend on the machine's load: only the
-    // measured-delay mode (non-deterministic by design) keeps it.
-    if (!config.measured_delay) s.max_solve_time_s = 0;
-    if (config.nmpc_prediction_backlash) {
-      s.prediction_backlash = true;
-      s.prediction_backlash_half_width_rad = vehicle.effects.gimbal_backlash_half_width_rad
-                                                 ? *vehicle.effects.gimbal_backlash_half_width_rad
-                                                 : vehicle.backlash_half_width_rad;
-      if (config.nmpc_prediction_backlash_smoothing > 0)
-        s.prediction_backlash_smoothing = config.nmpc_prediction_backlash_smoothing;
-    }
-    // The soft floor follows the plan's descent below the target while contact is awaited.
-    if (flight_test) s.position_down_max_m = std::max(s.position_down_max_m, plan->target()(2) + controller.mission.max_depth_below_target_m);
-    nmpc = std::make_unique<Nmpc>();
-    nmpc->setup(vehicle, s, &ctrl_ref);
-  } else {
-    pid = std::make_unique<PidFf>(vehicle, controller.pid_gains ? *controller.pid_gains : default_pid_gains(),
-                                  controller.nmpc, ctrl_ref, Ts);
-  }
-  std::unique_ptr<VehicleModel> obs_model;
-  std::unique_ptr<DisturbanceObserver> observer;
-  if (nmpc && config.disturbance_observer) {
-    obs_model = std::make_unique<VehicleModel>(vehicle, controller.nmpc.prediction_gravity_m_s2, false);
-    observer = std::make_unique<DisturbanceObserver>(*obs_model);
-  }
-  std::unique_ptr<Estimator> est =
-      config.estimator == "ekf" ? make_ekf_estimator(vehicle, controller, plant) : make_truth_estimator(plant);
-
-  // Fuel the controller believes in: the flow of its own throttle commands.
-  double fuel_believed = vehicle.fuel_initial_kg;
+  // The flight software (vtvl/flight_software.hpp): estimator, mission
+  // manager and flight plan, observer, controller, backlash inverse.
+  FlightSoftwareConfig fc;
+  fc.controller = config.controller;
+  fc.nmpc_method = config.nmpc_method;
+  fc.flight_test = flight_test;
+  fc.disturbance_observer = config.disturbance_observer;
+  // A wall-time cap makes results depend on the machine's load: only the
+  // measured-delay mode (non-deterministic by design) keeps it.
+  fc.nmpc_max_solve_time_s = config.measured_delay ? NmpcSettings{}.max_solve_time_s : 0.0;
+  fc.nmpc_prediction_backlash = config.nmpc_prediction_backlash;
+  fc.nmpc_prediction_backlash_smoothing = config.nmpc_prediction_backlash_smoothing;
+  fc.gimbal_excitation_rad = config.gimbal_excitation_rad;
+  fc.gimbal_excitation_start_s = config.gimbal_excitation_start_s;
+  FlightSoftware fsw;
+  fsw.setup(vehicle, controller, scenario, fc, config.estimator == "ekf" ? nullptr : make_truth_estimator(plant));
+  const MissionManager* mission = fsw.mission();
   const double n_eng = static_cast<double>(engine_mounts(vehicle).size());
-  auto believed_flow = [&](const Input& u) {
-    return n_eng * (vehicle.fuel_idle_kg_s + vehicle.fuel_per_thrust_kg_per_N_s * u(iu::throttle) * vehicle.thrust_max_each_N);
-  };
+  auto tracked = [&](double t) { return fsw.tracked_position(t); };
 
   PlantTruth tr0 = plant.truth();
   State x0;
   x0 << tr0.q_body_to_ned, tr0.omega_body_rad_s, tr0.position_ned_m, tr0.velocity_ned_m_s, tr0.thrust_axis_rad,
       tr0.gimbal_rate_rad_s, tr0.throttle_state, tr0.throttle_state_rate;
-  est->reset(x0);
-  Input u_applied = Input::Zero();
-  u_applied(iu::throttle) = plant.state()(px::cmd + 3);  // the trim the plant starts with
-  Input u_pending = u_applied;
-  Input u_ctrl_prev = u_applied;  // the controller's own last command (before the backlash inverse)
-  Input u_ctrl_before_switch = u_applied;
-  // II-naive: the observer sees what the NMPC's model feeds its servo, the
-  // play v_0 = g(p_0, u) of the command against the play estimate (the
-  // gimbal side, as with the backlash inverse); else the commands themselves.
-  Input u_obs_prev = u_applied, u_obs_before_switch = u_applied;
-  // Backlash inverse (controller file): the controller commands the gimbal side of the play, the
-  // motor is sent past it. Its play widths are the EKF's (the vehicle file's, effects overriding).
-  std::unique_ptr<BacklashInverse> inverse;
-  if (controller.compensation.gimbal_backlash_inverse) {
-    const Vec3 hw = vehicle.effects.gimbal_backlash_half_width_rad ? *vehicle.effects.gimbal_backlash_half_width_rad
-                                                                    : vehicle.backlash_half_width_rad;
-    inverse = std::make_unique<BacklashInverse>(hw, vehicle.motor_travel_limits_rad, controller.compensation.dead_zone_rad);
-    inverse->reset(u_applied);
-  }
+  Input u0 = Input::Zero();
+  u0(iu::throttle) = plant.state()(px::cmd + 3);  // the trim the plant starts with
+  fsw.reset(x0, u0);
   if (config.keep_sensors) {
     res.command_times_s.push_back(0.0);
-    res.commands.push_back(u_applied);
+    res.commands.push_back(u0);
   }
 
   std::vector<SensorSample> samples;
-  Input u_before_switch = u_applied;  // the command before the last switch (for the estimator)
-  double t_last_switch = 0;
   double rms_acc = 0;
   double last_rec_t = -1;
   M.min_fuel_kg = vehicle.fuel_initial_kg;
@@ -229,14 +164,9 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
     o << why << " at t = " << t << " s";
     M.reason = o.str();
   };
-  State x_est = x0;
-  double throttle_at_touchdown = 0;  // the mission's ramp starts here
-  // What the mission makes of a throttle command at t: from touchdown on it ramps
-  // from its touchdown value to idle (0: the plant holds a running engine at idle).
-  auto mission_throttle = [&](double t, double u) {
-    return mission && mission->throttle_idle() ? throttle_at_touchdown * mission->throttle_fraction(t) : u;
-  };
   auto record = [&](const PlantTruth& t, double ctrl_mass) {
+    const State& x_est = fsw.estimate();
+    const Input u_applied = fsw.applied_command(t.t_s);
     const Vec3 ref = scenario.reference.position(t.t_s);
     const Vec3 pl = tracked(t.t_s);
     const double tilt = rad2deg(tilt_from_vertical(t.q_body_to_ned));
@@ -245,7 +175,7 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
                           t.q_body_to_ned(2), t.q_body_to_ned(3), t.omega_body_rad_s(0), t.omega_body_rad_s(1),
                           t.omega_body_rad_s(2), t.gimbal_rad(0), t.gimbal_rad(1), t.gimbal_rad(2), t.thrust_axis_rad(0),
                           t.thrust_axis_rad(1), t.thrust_axis_rad(2), t.thrust_total_N, t.fuel_kg, ref(0), ref(1), ref(2),
-                          u_applied(0), u_applied(1), u_applied(2), mission_throttle(t.t_s, u_applied(3)),
+                          u_applied(0), u_applied(1), u_applied(2), fsw.mission_throttle(t.t_s, u_applied(3)),
                           x_est(ix::pos), x_est(ix::pos + 1),
                           x_est(ix::pos + 2), x_est(ix::vel), x_est(ix::vel + 1), x_est(ix::vel + 2), t.wind_ned_m_s(0),
                           t.wind_ned_m_s(1), t.wind_ned_m_s(2), tilt, t.on_ground ? 1.0 : 0.0, ctrl_mass, pl(0), pl(1),
@@ -305,134 +235,53 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
     if (err > S.max_position_error_m) fail("position error above " + std::to_string(S.max_position_error_m) + " m", t.t_s);
     record(t, ctrl_mass);
   };
-  observe(plant.truth(), model.mass_properties(fuel_believed).mass_kg);
+  observe(plant.truth(), fsw.mass_kg());
 
   const int n_steps = static_cast<int>(std::llround(T_end / Ts));
   bool aborted = false;
-  if (mission) mission->start(0.0);
-  size_t mission_seen = 0;  // samples the mission manager has read
-  bool engine_on = true;
+  fsw.start_mission(0.0);
+  size_t mission_seen = 0;  // samples the flight software has read
   if (config.keep_sensors) {
     res.engine_on_times_s.push_back(0.0);
     res.engine_on_states.push_back(true);
   }
-  auto mission_command = [&](Input u) {
-    u(iu::throttle) = mission_throttle(plant.time_s(), u(iu::throttle));
-    return u;
-  };
   for (int k = 0; k < n_steps && !aborted; ++k) {
     const double t_k = k * Ts;
     if (config.stop && config.stop())
       throw ClosedLoopStopped("flight stopped by the caller at t = " + std::to_string(t_k) + " s");
-    // Estimator update with everything sampled since the last instant.
-    est->update(t_k, u_before_switch, t_last_switch, u_applied, samples);
     if (config.keep_sensors) res.sensors.insert(res.sensors.end(), samples.begin(), samples.end());
     samples.clear();
     mission_seen = 0;
-    const State x_prev_est = x_est;
-    x_est = est->state();
-    if (mission) {
-      const MissionPhase before = mission->phase();
-      mission->on_control_instant(t_k, x_est, *plan);
-      if (mission->phase() == MissionPhase::abort && before != MissionPhase::abort) {
-        plan_ref = plan_reference();  // replanned: the controllers follow
-        if (nmpc) nmpc->set_reference(plan_ref);
-        if (pid) pid->set_reference(plan_ref);
-      }
-    }
-    const bool active = !mission || mission->controller_active();
-    const double mass = model.mass_properties(fuel_believed).mass_kg;
-    // The observer holds its estimate from the terminal descent on: the feet's
-    // reaction on a pad below the start height is no disturbance to learn.
-    const bool observer_holds = mission && mission->phase() != MissionPhase::takeoff && mission->phase() != MissionPhase::flight;
-    // The take-off learns the CG offset's moment fast (mission block), then the flight gain.
-    if (observer && mission)
-      observer->set_moment_gain(t_k < controller.mission.takeoff_observer_s ? controller.mission.takeoff_observer_moment_gain
-                                                                            : DisturbanceObserverSettings{}.moment_gain);
-    if (observer && k > 0 && !observer_holds) {
-      // The observer's model has no backlash: it sees the gimbal-side commands (before the inverse).
-      // Until the mission detects lift-off the feet carry weight: the force holds, the moment
-      // learns (the CG offset's moment turns the vehicle about the unloading feet).
-      const bool airborne = !mission || mission->phase() == MissionPhase::flight;
-      observer->update(t_k - Ts, x_prev_est, u_obs_before_switch, t_last_switch, u_obs_prev, t_k, x_est, mass, airborne);
-      nmpc->set_disturbance(observer->force_ned_N(), observer->moment_body_Nm());
-    }
-    // Controller.
-    Vec3 play_est = Vec3::Zero();
-    const auto t0 = std::chrono::steady_clock::now();
-    Input u_new;
-    if (!active) {
-      // After touchdown: the gimbal holds its command, the throttle ramps down (mission_command).
-      u_new = u_ctrl_prev;
-    } else if (nmpc) {
-      if (config.nmpc_prediction_backlash) {
-        play_est = est->play_rad();
-        nmpc->set_play(play_est);
-      }
-      nmpc->step(t_k, x_est, u_ctrl_prev, mass, u_new);
-      const NmpcInfo& info = nmpc->info();
+    // The control instant: estimator, mission, observer, controller, backlash inverse.
+    fsw.control(t_k);
+    if (fsw.nmpc_stepped()) {
+      const NmpcInfo& info = fsw.nmpc()->info();
       res.qp_iterations.push_back(info.qp_iterations);
       res.sqp_iterations.push_back(info.sqp_iterations);
       if (!is_optimized(info.status)) ++M.controller_failures;
-    } else {
-      u_new = pid->step(t_k, x_est, mass);
     }
-    const double solve_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const double solve_s = fsw.controller_time_s();
     res.solve_time_s.push_back(solve_s);
-    if (!u_new.allFinite()) {
-      fail("controller returned a non-finite command", t_k);
-      u_new = u_applied;
-    }
-    u_ctrl_before_switch = u_ctrl_prev;
-    u_ctrl_prev = u_new;
-    u_obs_before_switch = u_obs_prev;
-    u_obs_prev = u_new;
-    if (nmpc && config.nmpc_prediction_backlash) {
-      const NmpcSettings& ns = nmpc->settings();
-      for (int i = 0; i < 3; ++i) {
-        double dp, du;
-        const double hw = ns.prediction_backlash_half_width_rad(i);
-        u_obs_prev(iu::gimbal + i) =
-            nmpc::smooth_play(play_est(i), u_new(iu::gimbal + i), hw, ns.prediction_backlash_smoothing * hw, dp, du);
-      }
-    }
-    u_pending = inverse ? inverse->apply(u_new) : u_new;
-    if (config.gimbal_excitation_rad.squaredNorm() > 0 && t_k >= config.gimbal_excitation_start_s) {
-      const double te = t_k - config.gimbal_excitation_start_s;
-      for (int i = 0; i < 3; ++i) {
-        const double di = static_cast<double>(i);
-        u_pending(iu::gimbal + i) += config.gimbal_excitation_rad(i) *
-                                     (std::sin(2 * kPi * 0.8 * te + di) + std::sin(2 * kPi * 1.9 * te + 2 * di) +
-                                      std::sin(2 * kPi * 3.7 * te + 3 * di)) / 3.0;
-      }
-    }
-    if (config.keep_sensors) res.controller_commands.push_back(u_new);
+    if (fsw.command_non_finite()) fail("controller returned a non-finite command", t_k);
+    if (config.keep_sensors) res.controller_commands.push_back(fsw.controller_command());
     const double delay = std::min(0.999 * Ts, config.measured_delay ? solve_s : config.compute_delay_s);
     // Advance the plant: the old command until the delay has passed, then the new one.
     const double t_switch = t_k + delay;
-    u_before_switch = u_applied;
-    t_last_switch = t_switch;
+    fsw.send(t_switch);
     const double t_next = (k + 1) * Ts;
     double t = t_k;
     while (t < t_next - 1e-12) {
       double t_to = std::min(t_next, std::floor((t + 1e-9) / config.record_dt_s + 1) * config.record_dt_s);
       if (t < t_switch - 1e-12 && t_to > t_switch) t_to = t_switch;
-      const Input u = mission_command(t < t_switch - 1e-12 ? u_applied : u_pending);
-      const double t_prev = plant.time_s();
+      const bool engine_on = fsw.engine_on();
+      const Input u = fsw.actuate(t);
       const IntegratorStatus st = plant.step(t_to, PlantCommand{u, engine_on}, samples);
-      if (engine_on) fuel_believed -= believed_flow(u) * (plant.time_s() - t_prev);
-      if (mission) {
-        const bool was_idle = mission->throttle_idle();
-        mission->on_samples(samples, mission_seen);
-        if (!was_idle && mission->throttle_idle()) throttle_at_touchdown = u(iu::throttle);
-        mission_seen = samples.size();
-        if (mission->engine_on() != engine_on) {
-          engine_on = mission->engine_on();
-          if (config.keep_sensors) {
-            res.engine_on_times_s.push_back(plant.time_s());
-            res.engine_on_states.push_back(engine_on);
-          }
-        }
+      const double t_prev = t;
+      fsw.sense(plant.time_s(), samples.data() + mission_seen, samples.size() - mission_seen);
+      mission_seen = samples.size();
+      if (config.keep_sensors && fsw.engine_on() != engine_on) {
+        res.engine_on_times_s.push_back(plant.time_s());
+        res.engine_on_states.push_back(fsw.engine_on());
       }
       if (st != IntegratorStatus::ok) {
         fail(std::string("plant integration failed: ") + to_string(st), t);
@@ -440,15 +289,15 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
         break;
       }
       t = plant.time_s();
-      if (t >= t_switch - 1e-12 && config.keep_sensors && (res.commands.empty() || res.commands.back() != mission_command(u_pending))) {
+      if (t >= t_switch - 1e-12 && config.keep_sensors &&
+          (res.commands.empty() || res.commands.back() != fsw.with_mission_throttle(t, fsw.pending_command()))) {
         res.command_times_s.push_back(std::max(t_switch, t_prev));
-        res.commands.push_back(mission_command(u_pending));
+        res.commands.push_back(fsw.with_mission_throttle(t, fsw.pending_command()));
       }
-      if (t >= t_switch - 1e-12) u_applied = u_pending;
       const double rec_pos = t / config.record_dt_s;
       if (std::abs(rec_pos - std::round(rec_pos)) < 1e-6) {
         const PlantTruth tr = plant.truth();
-        observe(tr, model.mass_properties(fuel_believed).mass_kg);
+        observe(tr, fsw.mass_kg());
         if (!std::isfinite(tr.position_ned_m.norm()) ||
             (tr.position_ned_m - tracked(t)).norm() > config.abort_position_error_m) {
           fail("diverged", t);
@@ -457,7 +306,6 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
         }
       }
     }
-    u_applied = u_pending;
   }
 
   if (config.keep_sensors) res.sensors.insert(res.sensors.end(), samples.begin(), samples.end());
@@ -471,7 +319,7 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
   M.touchdown_speed_m_s = plant.contact().touchdown_vertical_speed_m_s;
   if (mission) {
     const ContactRecord& c = plant.contact();
-    const Vec3 target = plan->target();
+    const Vec3 target = fsw.plan()->target();
     M.rest_error_xy_m = (end.position_ned_m.head<2>() - target.head<2>()).norm();
     M.landing_error_xy_m = M.rest_error_xy_m;  // eq. 18 at t_end: the vehicle at rest on the pad
     if (c.has_first_touchdown) {

@@ -6,7 +6,7 @@
 namespace vtvl {
 
 DisturbanceObserver::DisturbanceObserver(const VehicleModel& m, const DisturbanceObserverSettings& s)
-    : model_(m), s_(s) {}
+    : model_(m), s0_(s), s_(s) {}
 
 void DisturbanceObserver::integrate(State& x, const Input& u, double dt, const MassProperties& mp) const {
   if (dt <= 0) return;

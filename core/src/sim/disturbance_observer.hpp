@@ -27,13 +27,18 @@ class DisturbanceObserver {
   void update(double t_prev, const State& x_prev, const Input& u_before, double t_switch, const Input& u_after,
               double t, const State& x_now, double mass_kg, bool learn_force = true);
   void set_moment_gain(double g) { s_.moment_gain = g; }  // the take-off's fast gain, then the flight's
+  // Back to zero estimates and the constructor's gains.
+  void reset() {
+    s_ = s0_;
+    env_ = Environment{};
+  }
   const Vec3& force_ned_N() const { return env_.force_disturbance_ned_N; }
   const Vec3& moment_body_Nm() const { return env_.moment_disturbance_body_Nm; }
 
  private:
   void integrate(State& x, const Input& u, double dt, const MassProperties& mp) const;
   const VehicleModel& model_;
-  DisturbanceObserverSettings s_;
+  DisturbanceObserverSettings s0_, s_;
   Environment env_;
 };
 

@@ -165,6 +165,7 @@ const char* to_string(MissionPhase p) {
 
 MissionManager::MissionManager(const MissionParams& params, const SensorParams& sensors) : p_(params), s_(sensors) {
   reset();
+  events_.reserve(32);  // every phase a few times over: entering a phase allocates nothing
 }
 
 void MissionManager::reset() {
