@@ -265,7 +265,7 @@ TEST(FlightSoftwareCApi, MisuseGivesCodesAndMessages) {
   es.size = 0;
   vtvl_ekf_workspace* e = nullptr;
   EXPECT_EQ(vtvl_ekf_setup(vj.c_str(), &es, &e), VTVL_ERROR_SETTINGS_SIZE);
-  EXPECT_STREQ(vtvl_mission_phase_string(VTVL_PHASE_TERMINAL_DESCENT), "terminal_descent");
+  EXPECT_STREQ(vtvl_mission_phase_string(VTVL_PHASE_TERMINAL_DESCENT), "terminal descent");
   EXPECT_STREQ(vtvl_error_string(VTVL_ERROR_CAPACITY), "sample buffer full");
   // An exception inside a step is a code, not a crash: the model at a non-finite dt is refused up front.
   vtvl_model_workspace* mw = nullptr;

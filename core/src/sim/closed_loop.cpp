@@ -273,10 +273,11 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
     while (t < t_next - 1e-12) {
       double t_to = std::min(t_next, std::floor((t + 1e-9) / config.record_dt_s + 1) * config.record_dt_s);
       if (t < t_switch - 1e-12 && t_to > t_switch) t_to = t_switch;
+      const double t_prev = plant.time_s();
       const bool engine_on = fsw.engine_on();
-      const Input u = fsw.actuate(t);
+      // The plant's own clock (t_k can differ from it in the last bit): the fuel and throttle ramp run on it.
+      const Input u = fsw.actuate(t_prev);
       const IntegratorStatus st = plant.step(t_to, PlantCommand{u, engine_on}, samples);
-      const double t_prev = t;
       fsw.sense(plant.time_s(), samples.data() + mission_seen, samples.size() - mission_seen);
       mission_seen = samples.size();
       if (config.keep_sensors && fsw.engine_on() != engine_on) {
