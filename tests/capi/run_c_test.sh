@@ -6,7 +6,8 @@
 #      of docs/c_api.md with docs_example_main.c the same way;
 #   3. run the C++ loop (vtvl_capi_reference) and the C program on the paper's
 #      files: the C program checks every command against the C++ ones bit for bit;
-#   4. run the docs example.
+#   4. run the docs example, built once more by CMake through find_package(vtvl)
+#      (the installed vtvlConfig.cmake and its imported target vtvl::vtvl).
 # usage: run_c_test.sh <build dir> <source dir> <vtvl_capi_reference> <C compiler>
 set -euo pipefail
 build=$1 src=$2 reference=$3 cc=$4
@@ -16,7 +17,7 @@ files=$src/jobs/paper
 
 cmake --build "$build" --target vtvl_shared >/dev/null
 cmake --install "$build" --prefix "$tmp/prefix" >/dev/null
-libdir=$(dirname "$(find "$tmp/prefix" -name vtvl.pc)")/..
+libdir=$(realpath "$(dirname "$(find "$tmp/prefix" -name vtvl.pc)")/..")
 export PKG_CONFIG_PATH=$libdir/pkgconfig
 test "$(pkg-config --modversion vtvl)" != ""
 flags=(-std=c99 -pedantic-errors -Wall -Wextra -Werror -O2 -ffp-contract=off)
@@ -35,6 +36,20 @@ echo "docs/c_api.md example: $(wc -l < "$tmp/example.c") lines"
 "$reference" "$files" "$tmp/reference.txt"
 export LD_LIBRARY_PATH=$libdir${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}
 # The program runs on the installed library, not the build tree's.
-ldd "$tmp/test_capi" | grep -q "$tmp/prefix" || { echo "test_capi does not load the installed libvtvl"; ldd "$tmp/test_capi"; exit 1; }
+loaded=$(ldd "$tmp/test_capi")
+grep -q "$libdir/libvtvl" <<<"$loaded" || { echo "test_capi does not load the installed libvtvl:"; echo "$loaded"; exit 1; }
 "$tmp/test_capi" "$files" "$tmp/reference.txt"
 "$tmp/example" "$files"
+
+mkdir -p "$tmp/cmake_user"
+cat > "$tmp/cmake_user/CMakeLists.txt" <<CMAKE
+cmake_minimum_required(VERSION 3.20)
+project(vtvl_user C)
+find_package(vtvl 0.1 CONFIG REQUIRED)
+add_executable(example $src/tests/capi/docs_example_main.c)
+target_compile_options(example PRIVATE -include $tmp/example.c)
+target_link_libraries(example PRIVATE vtvl::vtvl)
+CMAKE
+cmake -S "$tmp/cmake_user" -B "$tmp/cmake_user/build" -DCMAKE_PREFIX_PATH="$tmp/prefix" -DCMAKE_C_COMPILER="$cc" >/dev/null
+cmake --build "$tmp/cmake_user/build" >/dev/null
+"$tmp/cmake_user/build/example" "$files"
