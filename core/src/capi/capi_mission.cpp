@@ -92,9 +92,11 @@ vtvl_error vtvl_mission_status_get(const vtvl_mission_workspace* h, vtvl_mission
 vtvl_error vtvl_mission_plan(const vtvl_mission_workspace* h, double t_s, double position_ned_m[3],
                              double velocity_ned_m_s[3]) {
   if (!h) return fail(VTVL_ERROR_NULL_ARGUMENT, "handle is NULL");
-  if (position_ned_m) vtvl::capi::copy_out(h->plan.position(t_s), position_ned_m);
-  if (velocity_ned_m_s) vtvl::capi::copy_out(h->plan.velocity(t_s), velocity_ned_m_s);
-  return VTVL_OK;
+  return guarded([&] {
+    if (position_ned_m) vtvl::capi::copy_out(h->plan.position(t_s), position_ned_m);
+    if (velocity_ned_m_s) vtvl::capi::copy_out(h->plan.velocity(t_s), velocity_ned_m_s);
+    return VTVL_OK;
+  });
 }
 
 vtvl_error vtvl_mission_cleanup(vtvl_mission_workspace* h) {
