@@ -236,7 +236,8 @@ TEST(FlightSoftwareCApi, MisuseGivesCodesAndMessages) {
   const double u0[4] = {0, 0, 0, 0.6};
   ASSERT_EQ(vtvl_fsw_reset(h, x0.data(), u0), VTVL_OK);
   EXPECT_EQ(vtvl_fsw_sensors(h, 0.0, s, 9), VTVL_ERROR_CAPACITY);
-  s[0].kind = static_cast<vtvl_sensor_kind>(9);
+  const int unknown_kind = 9;  // stored as a C caller would (no C++ enum of that value exists)
+  std::memcpy(&s[0].kind, &unknown_kind, sizeof unknown_kind);
   EXPECT_EQ(vtvl_fsw_sensors(h, 0.0, s, 1), VTVL_ERROR_INVALID_INPUT);
   EXPECT_NE(std::string(vtvl_last_error_message()).find("kind"), std::string::npos);
   EXPECT_EQ(vtvl_fsw_sensors(h, 0.0, nullptr, 1), VTVL_ERROR_NULL_ARGUMENT);

@@ -7,6 +7,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <random>
 
 #include "control/nmpc_prediction.hpp"
@@ -644,7 +645,8 @@ TEST(NmpcCApi, SetupStepCleanupAndMisuse) {
     }
     vtvl_nmpc_cleanup(hs);
     vtvl_nmpc_cleanup(hc);
-    ss.qp_formulation = static_cast<vtvl_nmpc_qp_formulation>(3);
+    const int unknown_formulation = 3;  // stored as a C caller would (no C++ enum of that value exists)
+    std::memcpy(&ss.qp_formulation, &unknown_formulation, sizeof unknown_formulation);
     vtvl_nmpc_workspace* hb = nullptr;
     EXPECT_EQ(vtvl_nmpc_setup(vj.c_str(), cj.c_str(), sj.c_str(), &ss, &hb), VTVL_ERROR_INVALID_INPUT);
     EXPECT_NE(std::string(vtvl_last_error_message()).find("qp_formulation"), std::string::npos);

@@ -26,11 +26,12 @@ vtvl_error copy_samples(const vtvl_sensor_sample* in, int n, std::vector<SensorS
   if (out.size() + static_cast<std::size_t>(n) > out.capacity())
     return fail(VTVL_ERROR_CAPACITY, "more samples than the sample_capacity given to setup");
   for (int i = 0; i < n; ++i) {
-    if (in[i].kind < VTVL_SENSOR_IMU || in[i].kind > VTVL_SENSOR_LEG_CONTACT)
+    const int kind = enum_value(in[i].kind);
+    if (kind < VTVL_SENSOR_IMU || kind > VTVL_SENSOR_LEG_CONTACT)
       return fail(VTVL_ERROR_INVALID_INPUT, "samples[].kind: unknown sensor kind");
     SensorSample s;
     s.t_s = in[i].t_s;
-    s.kind = static_cast<SensorKind>(static_cast<int>(in[i].kind));
+    s.kind = static_cast<SensorKind>(kind);
     for (int j = 0; j < 7; ++j) s.v[j] = in[i].v[j];
     out.push_back(s);
   }
@@ -55,7 +56,7 @@ unsigned vtvl_capabilities(void) {
 }
 
 const char* vtvl_error_string(vtvl_error code) {
-  switch (code) {
+  switch (vtvl::capi::enum_value(code)) {
     case VTVL_OK: return "ok";
     case VTVL_ERROR_NULL_ARGUMENT: return "null argument";
     case VTVL_ERROR_INVALID_INPUT: return "invalid input";

@@ -47,6 +47,16 @@ vtvl_error guarded(F&& f) noexcept {
   }
 }
 
+// The int a C caller stored in an enum field, read without loading it as the
+// C++ enum (a value outside the enumerators would be undefined behaviour there).
+template <class E>
+int enum_value(const E& e) {
+  static_assert(std::is_enum_v<E> && sizeof(E) == sizeof(int));
+  int v;
+  std::memcpy(&v, &e, sizeof v);
+  return v;
+}
+
 // A settings struct of this library's layout (filled by its own call).
 template <class S>
 bool settings_size_ok(const S* s) {

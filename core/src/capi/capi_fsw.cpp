@@ -45,12 +45,13 @@ vtvl_error vtvl_fsw_setup(const char* vehicle_json, const char* controller_json,
   if (!vtvl::capi::settings_size_ok(settings))
     return fail(VTVL_ERROR_SETTINGS_SIZE, "settings->size: fill the settings with vtvl_fsw_settings_from_file");
   return guarded([&] {
-    if (settings->nmpc_method != VTVL_NMPC_METHOD_SQP && settings->nmpc_method != VTVL_NMPC_METHOD_RTI)
+    const int method = vtvl::capi::enum_value(settings->nmpc_method);
+    if (method != VTVL_NMPC_METHOD_SQP && method != VTVL_NMPC_METHOD_RTI)
       throw vtvl::InputError("<vtvl_fsw_settings>", "nmpc_method", "unknown value");
     if (settings->sample_capacity < 1) throw vtvl::InputError("<vtvl_fsw_settings>", "sample_capacity", "must be >= 1");
     vtvl::FlightSoftwareConfig fc;
     fc.controller = "nmpc";
-    fc.nmpc_method = settings->nmpc_method == VTVL_NMPC_METHOD_RTI ? "rti" : "sqp";
+    fc.nmpc_method = method == VTVL_NMPC_METHOD_RTI ? "rti" : "sqp";
     fc.nmpc_max_solve_time_s = settings->max_solve_time_s;
     fc.flight_test = settings->flight_test != 0;
     fc.disturbance_observer = settings->disturbance_observer != 0;

@@ -105,8 +105,9 @@ vtvl_error vtvl_mission_cleanup(vtvl_mission_workspace* h) {
 }
 
 const char* vtvl_mission_phase_string(vtvl_mission_phase phase) {
-  if (phase < VTVL_PHASE_PAD || phase > VTVL_PHASE_ABORT) return "unknown";
-  return vtvl::to_string(static_cast<vtvl::MissionPhase>(static_cast<int>(phase)));
+  const int p = vtvl::capi::enum_value(phase);
+  if (p < VTVL_PHASE_PAD || p > VTVL_PHASE_ABORT) return "unknown";
+  return vtvl::to_string(static_cast<vtvl::MissionPhase>(p));
 }
 
 }  // extern "C"

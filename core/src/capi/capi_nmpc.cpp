@@ -48,12 +48,13 @@ namespace vtvl::capi {
 
 // The C settings onto C++ ones (the rest from the controller file); throws InputError naming the field.
 void apply_nmpc_settings(const vtvl_nmpc_settings& o, NmpcSettings& s) {
-  if (o.method != VTVL_NMPC_METHOD_SQP && o.method != VTVL_NMPC_METHOD_RTI)
+  const int method = enum_value(o.method), formulation = enum_value(o.qp_formulation);
+  if (method != VTVL_NMPC_METHOD_SQP && method != VTVL_NMPC_METHOD_RTI)
     throw InputError("<vtvl_nmpc_settings>", "method", "unknown value");
-  if (o.qp_formulation != VTVL_NMPC_QP_CONDENSED && o.qp_formulation != VTVL_NMPC_QP_SPARSE)
+  if (formulation != VTVL_NMPC_QP_CONDENSED && formulation != VTVL_NMPC_QP_SPARSE)
     throw InputError("<vtvl_nmpc_settings>", "qp_formulation", "unknown value");
-  s.method = static_cast<NmpcMethod>(static_cast<int>(o.method));
-  s.qp_formulation = static_cast<NmpcQpFormulation>(static_cast<int>(o.qp_formulation));
+  s.method = static_cast<NmpcMethod>(method);
+  s.qp_formulation = static_cast<NmpcQpFormulation>(formulation);
   s.max_sqp_iterations = o.max_sqp_iterations;
   s.tolerance = o.tolerance;
   s.max_solve_time_s = o.max_solve_time_s;
@@ -208,8 +209,9 @@ vtvl_error vtvl_nmpc_cleanup(vtvl_nmpc_workspace* h) {
 }
 
 const char* vtvl_nmpc_status_string(vtvl_nmpc_status status) {
-  if (status < VTVL_NMPC_SOLVED || status > VTVL_NMPC_NOT_SETUP) return "unknown";
-  return vtvl::to_string(static_cast<vtvl::NmpcStatus>(static_cast<int>(status)));
+  const int s = vtvl::capi::enum_value(status);
+  if (s < VTVL_NMPC_SOLVED || s > VTVL_NMPC_NOT_SETUP) return "unknown";
+  return vtvl::to_string(static_cast<vtvl::NmpcStatus>(s));
 }
 
 }  // extern "C"
