@@ -47,3 +47,17 @@ def run_worker_inline(db: str, **kw) -> int:
 
 
 PYTHON = sys.executable
+
+
+# a closed-loop study small enough for a test: scenario I, 4 s flights, one variable, two seeds
+TINY_FLOWN = {
+    "schema": "vtvl.study/1", "name": "tiny-flown",
+    "base": {"scenario_label": "I", "estimator": "truth", "nmpc_method": "rti", "duration_s": 4.0},
+    "seeds": [0, 1],
+    "variables": [{"name": "w_position_xy", "paths": ["controller.nmpc.weights.output.position[0]",
+                                                      "controller.nmpc.weights.output.position[1]"],
+                   "lower": 0.5, "upper": 10.0, "scale": "log"}],
+    "objectives": [{"metric": "rms_position_error_m"}, {"metric": "fuel_used_kg"}],
+    "pareto": {"weighted_sum": {"weights": [[0.5, 0.5]]}},
+    "optimizer": {"max_evaluations": 2, "ftol_rel": 1e-2},
+}

@@ -8,20 +8,8 @@ import re
 import pytest
 
 from conftest import ALICE, BOB, READER
-from service_helpers import REPO, run_worker_inline, study
+from service_helpers import REPO, TINY_FLOWN, run_worker_inline, study
 
-# a closed-loop study small enough to run here: scenario I, 4 s flights, one variable, two seeds
-TINY_FLOWN = {
-    "schema": "vtvl.study/1", "name": "tiny-flown",
-    "base": {"scenario_label": "I", "estimator": "truth", "nmpc_method": "rti", "duration_s": 4.0},
-    "seeds": [0, 1],
-    "variables": [{"name": "w_position_xy", "paths": ["controller.nmpc.weights.output.position[0]",
-                                                      "controller.nmpc.weights.output.position[1]"],
-                   "lower": 0.5, "upper": 10.0, "scale": "log"}],
-    "objectives": [{"metric": "rms_position_error_m"}, {"metric": "fuel_used_kg"}],
-    "pareto": {"weighted_sum": {"weights": [[0.5, 0.5]]}},
-    "optimizer": {"max_evaluations": 2, "ftol_rel": 1e-2},
-}
 
 
 def _done_study(client, doc, headers=None) -> int:

@@ -20,24 +20,14 @@ sys.path[:0] = [str(HERE), str(HERE.parent / "e2e"), str(HERE.parent / "service"
 
 from browser import console_errors, foreign_requests, make_driver, requested_urls  # noqa: E402
 from e2e_helpers import REPO, Cluster, wait_for  # noqa: E402
-from service_helpers import study  # noqa: E402
+from service_helpers import TINY_FLOWN, study  # noqa: E402
 
 SHOTS = REPO / "build" / "ui-screenshots"
 ALICE_TOKEN, READER_TOKEN = "alice-token-0123456789", "reader-token-012345678"
 TOKENS = [{"name": "alice", "scope": "submit", "token": ALICE_TOKEN},
           {"name": "reader", "scope": "read", "token": READER_TOKEN}]
 ALICE = {"Authorization": f"Bearer {ALICE_TOKEN}"}
-FLOWN = {  # a closed-loop study a worker runs in seconds: 4 s flights of scenario I
-    "schema": "vtvl.study/1", "name": "tiny-flown",
-    "base": {"scenario_label": "I", "estimator": "truth", "nmpc_method": "rti", "duration_s": 4.0},
-    "seeds": [0, 1],
-    "variables": [{"name": "w_position_xy", "paths": ["controller.nmpc.weights.output.position[0]",
-                                                      "controller.nmpc.weights.output.position[1]"],
-                   "lower": 0.5, "upper": 10.0, "scale": "log"}],
-    "objectives": [{"metric": "rms_position_error_m"}, {"metric": "fuel_used_kg"}],
-    "pareto": {"weighted_sum": {"weights": [[0.5, 0.5]]}},
-    "optimizer": {"max_evaluations": 2, "ftol_rel": 1e-2},
-}
+FLOWN = TINY_FLOWN  # a closed-loop study a worker runs in seconds: 4 s flights of scenario I
 
 
 @pytest.fixture(scope="module")
