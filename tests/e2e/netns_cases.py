@@ -94,7 +94,7 @@ def _logged_ids(log: Path, sid: int) -> set:
         for ev in lcm.EventLog(str(log), "r"):
             if ev.channel == f"VTVL_STUDY_{sid}":
                 ids.add(decode_event(ev.data)["event_id"])
-    except Exception:  # noqa: BLE001 - the file's last record may be incomplete while the logger runs
+    except (IOError, ValueError):  # the file's last record may be incomplete while the logger runs
         pass
     return ids
 
@@ -121,8 +121,14 @@ def test_submit_follow_sse_download_csv_and_report(cluster, tmp_path):
         # lcm-logger is a subscriber of its own: it may still be writing the last messages when the SSE stream
         # ends, so stop it only once every relayed event is in its file (a hang guard, not a measurement)
         relayed_ids = {e["id"] for e in events if isinstance(e["data"], dict) and e["data"].get("published_utime")}
-        wait_for(lambda: relayed_ids <= _logged_ids(log, sid), timeout_s=30,
-                 what="lcm-logger to write every event the SSE stream relayed")
+        try:
+            wait_for(lambda: relayed_ids <= _logged_ids(log, sid), timeout_s=30,
+                     what="lcm-logger to write every event the SSE stream relayed")
+        except AssertionError:
+            missing = sorted(relayed_ids - _logged_ids(log, sid))
+            kinds = {e["id"]: e["event"] for e in events}
+            raise AssertionError(f"lcm-logger's file lacks relayed events {[(i, kinds.get(i)) for i in missing]} "
+                                 f"({log.stat().st_size if log.exists() else 0} bytes)") from None
     finally:
         logger.send_signal(2)
         logger.wait(10)

@@ -329,13 +329,16 @@ def search(problem: Problem, max_effects: int = 4, progress=None, candidates=Non
 
 
 def refit_jointly(problem: Problem, accepted: list[FitResult], effects: dict, maxeval: int = 120) -> None:
-    """All accepted smooth (NLopt) candidates refitted together, from their current values.
+    """All accepted candidates refitted together, from their current values.
 
     One refit of each in turn leaves correlated parameters where the other left them (a CG
     offset along x and a thrust scale both set the gimbal's moment arm times the thrust); a joint
     BOBYQA from that point moves them together. Updates `accepted` and `effects` in place."""
     import nlopt
-    idx = [i for i, a in enumerate(accepted) if LIBRARY[a.name].method != "grid"]
+    # every accepted effect, the grid-fitted ones too: once the grid has placed them, the cost is smooth
+    # around them, and a play or a delay fitted before a second effect was in the model leaves a residual that
+    # the gyros see and a spurious third candidate would absorb
+    idx = list(range(len(accepted)))
     if len(idx) < 2:
         return
     cands = [LIBRARY[accepted[i].name] for i in idx]
