@@ -6,6 +6,7 @@ its files, to anyone (they hold no data), outside the OpenAPI document.
 """
 from __future__ import annotations
 
+import importlib.resources
 from functools import lru_cache
 from pathlib import Path
 
@@ -14,7 +15,7 @@ from fastapi.responses import FileResponse, RedirectResponse, Response
 
 router = APIRouter(include_in_schema=False)
 
-UI_DIR = Path(__file__).resolve().parent.parent / "ui"
+UI_DIR = Path(str(importlib.resources.files("vtvl.service").joinpath("ui")))  # the page's files, package data
 TYPES = {".js": "text/javascript; charset=utf-8", ".css": "text/css; charset=utf-8",
          ".html": "text/html; charset=utf-8"}
 # the page's own files are small and change with the package: revalidated; plotly's is versioned by its package
@@ -27,11 +28,9 @@ CSP = ("default-src 'self'; script-src 'self'; style-src 'self' 'unsafe-inline';
 def plotly_js() -> Path:
     """plotly.min.js of the installed plotly package (its offline bundle)."""
     try:
-        from plotly.offline import get_plotlyjs_version  # noqa: F401 - the package is there
-        import plotly
-    except ImportError as e:  # pragma: no cover - plotly is a dependency of vtvl
+        path = Path(str(importlib.resources.files("plotly").joinpath("package_data", "plotly.min.js")))
+    except ModuleNotFoundError as e:  # pragma: no cover - plotly is a dependency of vtvl
         raise RuntimeError("the dashboard needs the plotly package (pip install plotly)") from e
-    path = Path(plotly.__file__).resolve().parent / "package_data" / "plotly.min.js"
     if not path.is_file():
         raise RuntimeError(f"the plotly package has no bundled plotly.min.js at {path.name}")
     return path
