@@ -20,7 +20,11 @@ Parts (``--skip`` takes their names):
 - ``service``: the REST latency of GET /v1/studies/{id} on a study of 10,000
   stored evaluations (p50, p99), the delay of a cancel and of a SIGTERM inside
   a long flight, and the LCM -> SSE delay (skipped, saying why, where `unshare -n` is not available)
-  from bench/service_bench.py.
+  from bench/service_bench.py;
+- ``sil``: software in the loop on the wall clock (bench/sil_bench.py): a
+  scenario II flight of `vtvl plant --realtime` against `vtvl fsw` over LCM,
+  the command latency p50 / p99 and the deadline misses (skipped, saying why,
+  where `unshare -n` is not available).
 
 Every item that fails is a row saying so; the table never stops on one.
 Benchmarks never assert on time.
@@ -46,7 +50,7 @@ REPO = Path(__file__).resolve().parent.parent
 BENCH_BIN = REPO / "build" / "core" / "vtvl_bench"
 RESULTS = REPO / "bench" / "results"
 SCHEMA = "vtvl.bench/1"
-PARTS = ("core", "casadi", "flight", "study", "service")
+PARTS = ("core", "casadi", "flight", "study", "service", "sil")
 TIME_UNITS = {"ns": 1e-9, "us": 1e-6, "ms": 1e-3, "s": 1.0}
 
 
@@ -261,6 +265,25 @@ def service_rows(quick: bool = False) -> list[dict]:
     return rows
 
 
+def sil_rows(quick: bool = False) -> list[dict]:
+    mod = _load_bench_module("sil_bench")
+    dur = 20.0 if quick else 60.0
+    key, item = "sil_command_latency", f"SIL real time over LCM, {dur:.0f} s scenario II: command latency"
+    try:
+        r = mod.bench_sil(dur)
+        if "skipped" in r:
+            return [{"key": key, "item": item, "skipped": r["skipped"]}]
+        if "latency_p50_ms" not in r:
+            return [{"key": key, "item": item, "skipped": "no control instant was answered"}]
+        return [{"key": key, "item": item, "unit": "ms", "median": r["latency_p50_ms"], "p99": r["latency_p99_ms"],
+                 "repetitions": r["answered"]},
+                {"key": "sil_deadline_misses", "item": f"SIL real time: deadline misses of {r['control_instants']} "
+                                                       "control instants", "unit": "misses",
+                 "median": r["deadline_misses"]}]
+    except Exception as e:
+        return [_error(key, item, e)]
+
+
 # ---------------------------------------------------------------------------------------------- table
 
 def fmt(v, unit: str) -> str:
@@ -320,6 +343,8 @@ def run(quick: bool = False, skip=(), out_dir: Path = RESULTS) -> tuple[dict, Pa
             rows += service_rows(quick)
         except Exception as e:
             rows.append(_error("service", "service (bench/service_bench.py)", e))
+    if "sil" not in skip:
+        rows += sil_rows(quick)
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
     import vtvl
     doc = {"schema": SCHEMA, "machine": m, "time": stamp,

@@ -4,6 +4,8 @@
     vtvl simulate --scenario II [--seeds N] [--out DIR]   closed-loop flights, metrics, figures
     vtvl demo [--out DIR]                           the main job on the shipped defaults
     vtvl paper-table [--seeds 20] [--out DIR]       the paper's scenarios over N seeds beside Table 4
+    vtvl plant / vtvl fsw --lcm URL --scenario S    software in the loop (vtvl/sil.py)
+    vtvl log convert X.lcmlog -o X.csv              a recorded SIL flight as a measured log
 """
 from __future__ import annotations
 
@@ -72,7 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     sim.set_defaults(func=cmd_simulate)
 
-    from vtvl import bench, paper_table, regress
+    from vtvl import bench, paper_table, regress, sil
     from vtvl.study.cli import register as register_study
     from vtvl.worker import register as register_worker
     from vtvl.service.cli import register as register_serve
@@ -84,6 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
     register_worker(sub)
     register_serve(sub)
     register_validation(sub)
+    sil.register(sub)
 
     demo = sub.add_parser("demo", help="run the main job on the shipped defaults")
     demo.add_argument("--out", default="out/demo", help="output folder (default: out/demo)")

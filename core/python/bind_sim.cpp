@@ -94,6 +94,74 @@ nb::dict case_dict(const ScenarioCaseEffects& e) {
 
 }  // namespace
 
+ClosedLoopConfig closed_loop_config(const VehicleParams& v, ControllerParams& c, const ScenarioParams& s,
+                                    const std::string& plant, const std::string& controller,
+                                    const std::string& estimator, const std::string& nmpc_method, double compute_delay_s,
+                                    bool measured_delay, bool draw_cg_offset, const nb::dict& plant_options,
+                                    const std::string& scenario_case) {
+  ClosedLoopConfig cfg;
+  if (!scenario_case.empty()) {  // the case configures the flight; explicit plant / controller override it
+    const ScenarioCaseEffects e = resolve_scenario_case(s, scenario_case);
+    c = controller_for_case(c, e);
+    configure_for_case(cfg, v, e);
+  } else if (plant.empty()) {
+    throw InputError("", "plant", "name a plant (\"ideal\" | \"mismatch\") or a scenario_case");
+  }
+  if (!controller.empty()) cfg.controller = controller;
+  if (!plant.empty()) cfg.plant = make_plant_config(v, plant);
+  cfg.estimator = estimator;
+  cfg.nmpc_method = nmpc_method;
+  read_option(plant_options, "wind", cfg.plant.wind);
+  read_option(plant_options, "sensor_noise", cfg.plant.sensor_noise);
+  read_option(plant_options, "servo_reaction_torque", cfg.plant.servo_reaction_torque);
+  cfg.compute_delay_s = compute_delay_s;
+  cfg.measured_delay = measured_delay;
+  cfg.draw_cg_offset = draw_cg_offset;
+  read_option(plant_options, "disturbance_observer", cfg.disturbance_observer);
+  read_option(plant_options, "keep_sensors", cfg.keep_sensors);
+  read_option(plant_options, "draw_landing_pad_height", cfg.draw_landing_pad_height);
+  read_option(plant_options, "landing_mode", cfg.landing_mode);
+  if (plant_options.contains("gimbal_excitation_rad"))
+    cfg.gimbal_excitation_rad = nb::cast<vtvl::Vec3>(plant_options["gimbal_excitation_rad"]);
+  read_option(plant_options, "gimbal_excitation_start_s", cfg.gimbal_excitation_start_s);
+  read_option(plant_options, "nmpc_prediction_backlash", cfg.nmpc_prediction_backlash);
+  read_option(plant_options, "nmpc_prediction_backlash_smoothing", cfg.nmpc_prediction_backlash_smoothing);
+  return cfg;
+}
+
+nb::dict closed_loop_result_dict(const ClosedLoopResult& r, std::uint64_t seed, bool keep_sensors) {
+  nb::dict d;
+  d["seed"] = seed;
+  d["metrics"] = metrics_dict(r.metrics);
+  d["columns"] = r.columns;
+  const long cols = static_cast<long>(r.columns.size());
+  const long rows = cols ? static_cast<long>(r.trajectory.size()) / cols : 0;
+  d["trajectory"] = RowMatX(Eigen::Map<const RowMatX>(r.trajectory.data(), rows, cols));
+  d["qp_iterations"] = r.qp_iterations;
+  d["sqp_iterations"] = r.sqp_iterations;
+  d["solve_time_s"] = r.solve_time_s;
+  nb::list events;
+  for (const auto& e : r.mission_events) events.append(nb::make_tuple(e.first, e.second));
+  d["mission_events"] = events;
+  if (keep_sensors) {
+    d["sensors"] = sensors_to_dict(r.sensors);
+    RowMatX C(static_cast<long>(r.commands.size()), 5);
+    for (size_t k = 0; k < r.commands.size(); ++k) {
+      C(static_cast<long>(k), 0) = r.command_times_s[k];
+      for (int j = 0; j < 4; ++j) C(static_cast<long>(k), 1 + j) = r.commands[k](j);
+    }
+    d["commands"] = C;
+    RowMatX U(static_cast<long>(r.controller_commands.size()), 4);
+    for (size_t k = 0; k < r.controller_commands.size(); ++k)
+      U.row(static_cast<long>(k)) = r.controller_commands[k].transpose();
+    d["controller_commands"] = U;
+    d["engine_on_times_s"] = r.engine_on_times_s;
+    std::vector<int> states(r.engine_on_states.begin(), r.engine_on_states.end());
+    d["engine_on_states"] = states;
+  }
+  return d;
+}
+
 void bind_sim(nb::module_& m) {
   m.def(
       "scenario_case",
@@ -128,33 +196,8 @@ void bind_sim(nb::module_& m) {
         const VehicleParams v = parse_vehicle_json(vehicle_json, "<vehicle>");
         ControllerParams c = parse_controller_json(controller_json, "<controller>");
         const ScenarioParams s = parse_scenario_json(scenario_json, "<scenario>");
-        ClosedLoopConfig cfg;
-        if (!scenario_case.empty()) {  // the case configures the flight; explicit plant / controller override it
-          const ScenarioCaseEffects e = resolve_scenario_case(s, scenario_case);
-          c = controller_for_case(c, e);
-          configure_for_case(cfg, v, e);
-        } else if (plant.empty()) {
-          throw InputError("", "plant", "name a plant (\"ideal\" | \"mismatch\") or a scenario_case");
-        }
-        if (!controller.empty()) cfg.controller = controller;
-        if (!plant.empty()) cfg.plant = make_plant_config(v, plant);
-        cfg.estimator = estimator;
-        cfg.nmpc_method = nmpc_method;
-        read_option(plant_options, "wind", cfg.plant.wind);
-        read_option(plant_options, "sensor_noise", cfg.plant.sensor_noise);
-        read_option(plant_options, "servo_reaction_torque", cfg.plant.servo_reaction_torque);
-        cfg.compute_delay_s = compute_delay_s;
-        cfg.measured_delay = measured_delay;
-        cfg.draw_cg_offset = draw_cg_offset;
-        read_option(plant_options, "disturbance_observer", cfg.disturbance_observer);
-        read_option(plant_options, "keep_sensors", cfg.keep_sensors);
-        read_option(plant_options, "draw_landing_pad_height", cfg.draw_landing_pad_height);
-        read_option(plant_options, "landing_mode", cfg.landing_mode);
-        if (plant_options.contains("gimbal_excitation_rad"))
-          cfg.gimbal_excitation_rad = nb::cast<vtvl::Vec3>(plant_options["gimbal_excitation_rad"]);
-        read_option(plant_options, "gimbal_excitation_start_s", cfg.gimbal_excitation_start_s);
-        read_option(plant_options, "nmpc_prediction_backlash", cfg.nmpc_prediction_backlash);
-        read_option(plant_options, "nmpc_prediction_backlash_smoothing", cfg.nmpc_prediction_backlash_smoothing);
+        ClosedLoopConfig cfg = closed_loop_config(v, c, s, plant, controller, estimator, nmpc_method, compute_delay_s,
+                                                  measured_delay, draw_cg_offset, plant_options, scenario_case);
         if (!stop.is_none()) {
           // a Python callable asked under the GIL; one that raises means stop too
           cfg.stop = [stop]() {
@@ -173,35 +216,7 @@ void bind_sim(nb::module_& m) {
         }
         nb::list out;
         for (size_t i = 0; i < runs.size(); ++i) {
-          nb::dict d;
-          d["seed"] = seeds[i];
-          d["metrics"] = metrics_dict(runs[i].metrics);
-          d["columns"] = runs[i].columns;
-          const long cols = static_cast<long>(runs[i].columns.size());
-          const long rows = cols ? static_cast<long>(runs[i].trajectory.size()) / cols : 0;
-          d["trajectory"] = RowMatX(Eigen::Map<const RowMatX>(runs[i].trajectory.data(), rows, cols));
-          d["qp_iterations"] = runs[i].qp_iterations;
-          d["sqp_iterations"] = runs[i].sqp_iterations;
-          d["solve_time_s"] = runs[i].solve_time_s;
-          nb::list events;
-          for (const auto& e : runs[i].mission_events) events.append(nb::make_tuple(e.first, e.second));
-          d["mission_events"] = events;
-          if (cfg.keep_sensors) {
-            d["sensors"] = sensors_to_dict(runs[i].sensors);
-            RowMatX C(static_cast<long>(runs[i].commands.size()), 5);
-            for (size_t k = 0; k < runs[i].commands.size(); ++k) {
-              C(static_cast<long>(k), 0) = runs[i].command_times_s[k];
-              for (int j = 0; j < 4; ++j) C(static_cast<long>(k), 1 + j) = runs[i].commands[k](j);
-            }
-            d["commands"] = C;
-            RowMatX U(static_cast<long>(runs[i].controller_commands.size()), 4);
-            for (size_t k = 0; k < runs[i].controller_commands.size(); ++k)
-              U.row(static_cast<long>(k)) = runs[i].controller_commands[k].transpose();
-            d["controller_commands"] = U;
-            d["engine_on_times_s"] = runs[i].engine_on_times_s;
-            std::vector<int> states(runs[i].engine_on_states.begin(), runs[i].engine_on_states.end());
-            d["engine_on_states"] = states;
-          }
+          nb::dict d = closed_loop_result_dict(runs[i], seeds[i], cfg.keep_sensors);
           out.append(d);
         }
         return out;

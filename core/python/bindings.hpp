@@ -5,6 +5,10 @@
 #include <Eigen/Dense>
 #include <vector>
 
+#include <cstdint>
+#include <string>
+
+#include "vtvl/closed_loop.hpp"
 #include "vtvl/plant.hpp"
 
 namespace vtvl_py {
@@ -23,6 +27,16 @@ void read_option(const nanobind::dict& opt, const char* key, T& dst) {
   if (opt.contains(key)) dst = nanobind::cast<T>(opt[key]);
 }
 
+// The closed-loop configuration of simulate_closed_loop's arguments (bind_sim.cpp); `c` gets the case's changes.
+vtvl::ClosedLoopConfig closed_loop_config(const vtvl::VehicleParams& v, vtvl::ControllerParams& c,
+                                          const vtvl::ScenarioParams& s, const std::string& plant,
+                                          const std::string& controller, const std::string& estimator,
+                                          const std::string& nmpc_method, double compute_delay_s, bool measured_delay,
+                                          bool draw_cg_offset, const nanobind::dict& plant_options,
+                                          const std::string& scenario_case);
+// One flight's result as simulate_closed_loop returns it.
+nanobind::dict closed_loop_result_dict(const vtvl::ClosedLoopResult& r, std::uint64_t seed, bool keep_sensors);
+
 void bind_model(nanobind::module_& m);  // vehicle files, mass properties, f, Jacobians, open-loop sim
 void bind_qp(nanobind::module_& m);     // the sparse interior-point QP solver
 void bind_env(nanobind::module_& m);    // WGS-84, gravity, ISA, MIL-F-8785C wind
@@ -30,4 +44,5 @@ void bind_nmpc(nanobind::module_& m);   // the SQP NMPC
 void bind_plant(nanobind::module_& m);  // the high-fidelity plant
 void bind_sim(nanobind::module_& m);    // the closed loop and Monte Carlo batches
 void bind_ekf(nanobind::module_& m);    // the EKF over recorded sensor samples
+void bind_sil(nanobind::module_& m);    // the plant of software in the loop (over LCM)
 }  // namespace vtvl_py

@@ -18,4 +18,5 @@ NB_MODULE(_core, m) {
   vtvl_py::bind_plant(m);
   vtvl_py::bind_sim(m);
   vtvl_py::bind_ekf(m);
+  vtvl_py::bind_sil(m);
 }

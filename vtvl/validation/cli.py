@@ -1,6 +1,6 @@
 """Subcommands of the validation workflow, wired into `vtvl` by `register(subparsers)`.
 
-    vtvl discrepancy LOG.csv --out DIR
+    vtvl discrepancy LOG.csv --out DIR      (or LOG.lcmlog: a recorded SIL flight, converted first)
     vtvl synth-log --kind KIND --hide EFFECT=PARAMS ... --seed S --out NAME
     vtvl identify thrust LOG [--tmax N]
     vtvl identify pendulum SERIES --mass KG --length M --spacing M [--column C] [--signal angle|energy]
@@ -16,7 +16,11 @@ def cmd_discrepancy(args) -> int:
     from vtvl.validation.logs import LogFormatError
     from vtvl.validation.workflow import discrepancy
     try:
-        r = discrepancy(args.log, args.out, progress=(lambda s: print(s, file=sys.stderr)) if args.verbose else None)
+        log = args.log
+        if str(log).endswith(".lcmlog"):  # a software-in-the-loop recording (vtvl/sil.py): as a measured log first
+            from vtvl.sil import convert_lcmlog
+            log, _ = convert_lcmlog(log, Path(args.out) / Path(log).with_suffix("").name)
+        r = discrepancy(log, args.out, progress=(lambda s: print(s, file=sys.stderr)) if args.verbose else None)
     except LogFormatError as e:
         print(f"vtvl: error: {e}", file=sys.stderr)
         return 2
@@ -75,7 +79,7 @@ def cmd_identify_pendulum(args) -> int:
 def register(subparsers) -> None:
     """Add `discrepancy`, `synth-log` and `identify` to the `vtvl` parser's subparsers."""
     d = subparsers.add_parser("discrepancy", help="compare a measured log with the model, name the missing effect")
-    d.add_argument("log", help="NAME.csv or NAME.parquet (with NAME.json beside it)")
+    d.add_argument("log", help="NAME.csv or NAME.parquet (with NAME.json beside it), or a SIL recording NAME.lcmlog")
     d.add_argument("--out", default="out/discrepancy", help="output folder (default: out/discrepancy)")
     d.add_argument("--verbose", action="store_true", help="print every candidate's fit")
     d.set_defaults(func=cmd_discrepancy)

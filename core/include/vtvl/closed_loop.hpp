@@ -142,6 +142,16 @@ struct ClosedLoopResult {
 ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerParams& controller,
                                  const ScenarioParams& scenario, const ClosedLoopConfig& config, std::uint64_t seed);
 
+// The same flight with the flight software behind `fsw` (vtvl/flight_software_link.hpp): another
+// process in software-in-the-loop (core/sil/). run_closed_loop is this with the in-process link, so a
+// link that carries the calls exactly flies the same flight bit for bit. `fsw` must fly the landing
+// mode the plant flies (InputError otherwise).
+class FlightSoftwareLink;
+ClosedLoopResult run_closed_loop_linked(const VehicleParams& vehicle, const ScenarioParams& scenario,
+                                        const ClosedLoopConfig& config, std::uint64_t seed, FlightSoftwareLink& fsw);
+// The flight software's configuration a closed-loop configuration flies with.
+FlightSoftwareConfig flight_software_config(const ClosedLoopConfig& config, bool flight_test);
+
 // The CG offset drawn for a seed: uniform within +-bounds per axis.
 Vec3 draw_cg_offset(const Vec3& bounds_m, std::uint64_t seed);
 // The landing surface height's dispersion drawn for a seed: uniform within +-bound.

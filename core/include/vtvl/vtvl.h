@@ -391,6 +391,33 @@ VTVL_API vtvl_error vtvl_fsw_step(vtvl_fsw_workspace* handle, double t_s, double
 VTVL_API vtvl_error vtvl_fsw_actuators(vtvl_fsw_workspace* handle, double t_s, double u_out[VTVL_NU], int* engine_on);
 VTVL_API vtvl_error vtvl_fsw_cleanup(vtvl_fsw_workspace* handle);
 
+#define VTVL_FSW_MAX_EVENTS 16 /* mission events vtvl_fsw_status reports (the first ones) */
+
+/* The flight software's telemetry at t_s, once it has read the samples up to t_s (what the
+ * closed loop records, and what software in the loop sends the plant back). */
+typedef struct vtvl_fsw_status {
+  double t_s;
+  double x_est[VTVL_NX];            /* the estimate of the last control instant */
+  double mass_kg;                   /* the controller's mass (believed fuel) [kg] */
+  double u_applied[VTVL_NU];        /* the command in force at t_s, before the mission's throttle ramp */
+  double throttle_applied;          /* its throttle with the ramp (after touchdown) */
+  double u_pending[VTVL_NU];        /* the last control instant's motor command, ramp applied at t_s */
+  double plan_position_ned_m[3];    /* where the controllers are sent at t_s [m] */
+  double plan_target_ned_m[3];      /* the flight plan's target (flight-test mode) [m] */
+  int flight_test;                  /* 1: the mission manager flies */
+  vtvl_mission_phase phase;         /* VTVL_PHASE_FLIGHT outside flight-test mode */
+  int engine_on;                    /* the engine switch */
+  double touchdown_detected_s;      /* -1 until detected [s] */
+  double controller_time_s;         /* the last control instant's controller wall time [s] */
+  int command_non_finite;           /* its command was not finite (the last one held) */
+  int n_events;                     /* mission events so far (at most VTVL_FSW_MAX_EVENTS reported) */
+  double event_t_s[VTVL_FSW_MAX_EVENTS];
+  vtvl_mission_phase event_phase[VTVL_FSW_MAX_EVENTS]; /* the phase entered */
+  const char* abort_reason;         /* "" unless aborted; valid until the next call on the handle */
+} vtvl_fsw_status;
+
+VTVL_API vtvl_error vtvl_fsw_status_get(const vtvl_fsw_workspace* handle, double t_s, vtvl_fsw_status* status);
+
 /* ---- the prediction model ---------------------------------------------------------------- */
 
 typedef struct vtvl_model_workspace vtvl_model_workspace; /* opaque */

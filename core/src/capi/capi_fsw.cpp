@@ -3,6 +3,8 @@
 
 #include "capi/capi_common.hpp"
 #include "vtvl/flight_software.hpp"
+#include "vtvl/flight_software_link.hpp"
+#include "vtvl/mission.hpp"
 #include "vtvl/nmpc.hpp"
 
 using vtvl::capi::fail;
@@ -116,6 +118,42 @@ vtvl_error vtvl_fsw_actuators(vtvl_fsw_workspace* h, double t_s, double u_out[VT
   return guarded([&] {
     if (engine_on) *engine_on = h->fsw.engine_on() ? 1 : 0;
     vtvl::capi::copy_out(h->fsw.actuate(t_s), u_out);
+    return VTVL_OK;
+  });
+}
+
+vtvl_error vtvl_fsw_status_get(const vtvl_fsw_workspace* h, double t_s, vtvl_fsw_status* out) {
+  if (!h || !out) return fail(VTVL_ERROR_NULL_ARGUMENT, "handle or status is NULL");
+  if (!h->fsw.is_reset()) return fail(VTVL_ERROR_NOT_SETUP, "vtvl_fsw_reset not called");
+  return guarded([&] {
+    using vtvl::capi::copy_out;
+    const vtvl::FlightSoftware& f = h->fsw;
+    vtvl::FlightSoftwareStatus s;
+    vtvl::flight_software_status(f, t_s, s);  // the closed loop's own telemetry
+    out->t_s = s.t_s;
+    copy_out(s.estimate, out->x_est);
+    out->mass_kg = s.mass_kg;
+    copy_out(s.applied, out->u_applied);
+    out->throttle_applied = s.applied_throttle;
+    copy_out(s.pending, out->u_pending);
+    copy_out(s.tracked, out->plan_position_ned_m);
+    const vtvl::MissionManager* m = f.mission();
+    out->flight_test = m ? 1 : 0;
+    copy_out(m ? f.plan()->target() : vtvl::Vec3(vtvl::Vec3::Zero()), out->plan_target_ned_m);
+    out->phase = m ? static_cast<vtvl_mission_phase>(s.phase) : VTVL_PHASE_FLIGHT;
+    out->engine_on = s.engine_on ? 1 : 0;
+    out->touchdown_detected_s = m ? m->touchdown_detected_s() : -1.0;
+    out->controller_time_s = f.controller_time_s();
+    out->command_non_finite = f.command_non_finite() ? 1 : 0;
+    out->n_events = 0;
+    if (m) {
+      out->n_events = static_cast<int>(m->events().size());
+      for (int i = 0; i < out->n_events && i < VTVL_FSW_MAX_EVENTS; ++i) {
+        out->event_t_s[i] = m->events()[static_cast<size_t>(i)].first;
+        out->event_phase[i] = static_cast<vtvl_mission_phase>(static_cast<int>(m->events()[static_cast<size_t>(i)].second));
+      }
+    }
+    out->abort_reason = m ? m->abort_reason().c_str() : "";
     return VTVL_OK;
   });
 }

@@ -1,4 +1,5 @@
-// The 10 Hz closed loop: the plant flown by the flight software (vtvl/flight_software.hpp).
+// The 10 Hz closed loop: the plant flown by the flight software (vtvl/flight_software.hpp)
+// through the link of vtvl/flight_software_link.hpp (in process, or another process).
 #include "vtvl/closed_loop.hpp"
 
 #include <algorithm>
@@ -11,6 +12,7 @@
 
 #include "vtvl/errors.hpp"
 #include "vtvl/flight_software.hpp"
+#include "vtvl/flight_software_link.hpp"
 #include "vtvl/mission.hpp"
 #include "vtvl/model.hpp"
 #include "vtvl/nmpc.hpp"
@@ -87,17 +89,24 @@ double draw_landing_pad_height(double bound_m, std::uint64_t seed) {
   return bound_m * (2 * u - 1);
 }
 
-ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerParams& controller_given,
-                                 const ScenarioParams& scenario, const ClosedLoopConfig& config, std::uint64_t seed) {
-  const ControllerParams controller = controller_for_config(controller_given, config);  // vtvl/scenario_case.hpp
+namespace {
+
+void check_config(const ClosedLoopConfig& config) {
   if (config.controller != "nmpc" && config.controller != "pid")
     throw InputError("", "controller", "must be \"nmpc\" or \"pid\", got \"" + config.controller + "\"");
   if (config.estimator != "ekf" && config.estimator != "truth")
     throw InputError("", "estimator", "must be \"ekf\" or \"truth\", got \"" + config.estimator + "\"");
   if (!config.landing_mode.empty() && config.landing_mode != "flight_test" && config.landing_mode != "paper_compat")
     throw InputError("", "landing_mode", "must be \"flight_test\" or \"paper_compat\", got \"" + config.landing_mode + "\"");
-  const std::string mode = config.landing_mode.empty() ? scenario.landing.mode : config.landing_mode;
-  const bool flight_test = mode == "flight_test";
+}
+
+std::string landing_mode_of(const ScenarioParams& scenario, const ClosedLoopConfig& config) {
+  return config.landing_mode.empty() ? scenario.landing.mode : config.landing_mode;
+}
+
+// The plant in force for this seed: the landing mode's ground, the Monte Carlo draws, the tolerances.
+PlantConfig plant_config_for(const ScenarioParams& scenario, const ClosedLoopConfig& config, bool flight_test,
+                             std::uint64_t seed) {
   PlantConfig pc = config.plant;
   if (!flight_test) pc.ground = false;  // paper_compat: no ground model, the vehicle hovers at z = 0
   if (config.draw_cg_offset) pc.cg_offset_m += draw_cg_offset(scenario.disturbances.cg_offset_bounds_m, seed);
@@ -106,8 +115,12 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
     pc.landing_surface_height_m += draw_landing_pad_height(scenario.disturbances.landing_pad_height_bound_m, seed);
   pc.rtol = scenario.simulation.relative_tolerance;
   pc.atol = scenario.simulation.absolute_tolerance;
-  Plant plant(vehicle, scenario, pc, seed);
+  return pc;
+}
 
+// The flight: the plant's side of every tick, the flight software behind `fsw`.
+ClosedLoopResult fly(const VehicleParams& vehicle, const ScenarioParams& scenario, const ClosedLoopConfig& config,
+                     const std::string& mode, const PlantConfig& pc, Plant& plant, FlightSoftwareLink& fsw) {
   ClosedLoopResult res;
   res.columns = trajectory_columns();
   ClosedLoopMetrics& M = res.metrics;
@@ -118,27 +131,9 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
   const double Ts = 1.0 / scenario.simulation.controller_rate_hz;
   const double T_end = scenario.duration_s;
   const VehicleModel model(vehicle, kStandardGravity, false);
-
-  // The flight software (vtvl/flight_software.hpp): estimator, mission
-  // manager and flight plan, observer, controller, backlash inverse.
-  FlightSoftwareConfig fc;
-  fc.controller = config.controller;
-  fc.nmpc_method = config.nmpc_method;
-  fc.flight_test = flight_test;
-  fc.disturbance_observer = config.disturbance_observer;
-  // A wall-time cap makes results depend on the machine's load: only the
-  // measured-delay mode (non-deterministic by design) keeps it.
-  fc.nmpc_max_solve_time_s = config.measured_delay ? NmpcSettings{}.max_solve_time_s : 0.0;
-  fc.nmpc_prediction_backlash = config.nmpc_prediction_backlash;
-  fc.nmpc_prediction_backlash_smoothing = config.nmpc_prediction_backlash_smoothing;
-  fc.gimbal_excitation_rad = config.gimbal_excitation_rad;
-  fc.gimbal_excitation_start_s = config.gimbal_excitation_start_s;
-  FlightSoftware fsw;
-  fsw.setup(vehicle, controller, scenario, fc, config.estimator == "ekf" ? nullptr : make_truth_estimator(plant));
-  const MissionManager* mission = fsw.mission();
+  const bool mission = fsw.flight_test();
   const double n_eng = static_cast<double>(engine_mounts(vehicle).size());
-  auto tracked = [&](double t) { return fsw.tracked_position(t); };
-
+  const FlightSoftwareStatus& fs = fsw.status();  // after the last sense (or reset)
   PlantTruth tr0 = plant.truth();
   State x0;
   x0 << tr0.q_body_to_ned, tr0.omega_body_rad_s, tr0.position_ned_m, tr0.velocity_ned_m_s, tr0.thrust_axis_rad,
@@ -165,21 +160,21 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
     M.reason = o.str();
   };
   auto record = [&](const PlantTruth& t, double ctrl_mass) {
-    const State& x_est = fsw.estimate();
-    const Input u_applied = fsw.applied_command(t.t_s);
+    const State& x_est = fs.estimate;
+    const Input& u_applied = fs.applied;
     const Vec3 ref = scenario.reference.position(t.t_s);
-    const Vec3 pl = tracked(t.t_s);
+    const Vec3& pl = fs.tracked;
     const double tilt = rad2deg(tilt_from_vertical(t.q_body_to_ned));
     const double row[] = {t.t_s, t.position_ned_m(0), t.position_ned_m(1), t.position_ned_m(2), t.velocity_ned_m_s(0),
                           t.velocity_ned_m_s(1), t.velocity_ned_m_s(2), t.q_body_to_ned(0), t.q_body_to_ned(1),
                           t.q_body_to_ned(2), t.q_body_to_ned(3), t.omega_body_rad_s(0), t.omega_body_rad_s(1),
                           t.omega_body_rad_s(2), t.gimbal_rad(0), t.gimbal_rad(1), t.gimbal_rad(2), t.thrust_axis_rad(0),
                           t.thrust_axis_rad(1), t.thrust_axis_rad(2), t.thrust_total_N, t.fuel_kg, ref(0), ref(1), ref(2),
-                          u_applied(0), u_applied(1), u_applied(2), fsw.mission_throttle(t.t_s, u_applied(3)),
+                          u_applied(0), u_applied(1), u_applied(2), fs.applied_throttle,
                           x_est(ix::pos), x_est(ix::pos + 1),
                           x_est(ix::pos + 2), x_est(ix::vel), x_est(ix::vel + 1), x_est(ix::vel + 2), t.wind_ned_m_s(0),
                           t.wind_ned_m_s(1), t.wind_ned_m_s(2), tilt, t.on_ground ? 1.0 : 0.0, ctrl_mass, pl(0), pl(1),
-                          pl(2), mission ? static_cast<double>(static_cast<int>(mission->phase())) : -1.0,
+                          pl(2), mission ? static_cast<double>(fs.phase) : -1.0,
                           t.engine_on ? 1.0 : 0.0};
     res.trajectory.insert(res.trajectory.end(), std::begin(row), std::end(row));
   };
@@ -194,7 +189,7 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
   auto observe = [&](const PlantTruth& t, double ctrl_mass) {
     const Vec3 ref = scenario.reference.position(t.t_s);
     const double err_paper = (t.position_ned_m - ref).norm();  // eq. 20 against Table 3
-    const double err = (t.position_ned_m - tracked(t.t_s)).norm();
+    const double err = (t.position_ned_m - fs.tracked).norm();
     const double dt_rec = last_rec_t >= 0 ? t.t_s - last_rec_t : 0.0;
     if (last_rec_t >= 0) rms_acc += 0.5 * (prev_err2 + err_paper * err_paper) * dt_rec;
     prev_err2 = err_paper * err_paper;
@@ -222,7 +217,7 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
       }
       if (plant.contact().has_first_touchdown && tilt_from_vertical(t.q_body_to_ned) > S.max_tilt_rad) M.tipped = true;
       if (t.t_s <= 5.0 + 1e-9)
-        M.takeoff_excursion_xy_m = std::max(M.takeoff_excursion_xy_m, (t.position_ned_m - tracked(t.t_s)).head<2>().norm());
+        M.takeoff_excursion_xy_m = std::max(M.takeoff_excursion_xy_m, (t.position_ned_m - fs.tracked).head<2>().norm());
     }
     const double tilt = tilt_from_vertical(t.q_body_to_ned);
     M.max_tilt_deg = std::max(M.max_tilt_deg, rad2deg(tilt));
@@ -235,7 +230,7 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
     if (err > S.max_position_error_m) fail("position error above " + std::to_string(S.max_position_error_m) + " m", t.t_s);
     record(t, ctrl_mass);
   };
-  observe(plant.truth(), fsw.mass_kg());
+  observe(plant.truth(), fs.mass_kg);
 
   const int n_steps = static_cast<int>(std::llround(T_end / Ts));
   bool aborted = false;
@@ -253,17 +248,16 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
     samples.clear();
     mission_seen = 0;
     // The control instant: estimator, mission, observer, controller, backlash inverse.
-    fsw.control(t_k);
-    if (fsw.nmpc_stepped()) {
-      const NmpcInfo& info = fsw.nmpc()->info();
-      res.qp_iterations.push_back(info.qp_iterations);
-      res.sqp_iterations.push_back(info.sqp_iterations);
-      if (!is_optimized(info.status)) ++M.controller_failures;
+    const ControlReport& rep = fsw.control(t_k);
+    if (rep.nmpc_stepped) {
+      res.qp_iterations.push_back(rep.qp_iterations);
+      res.sqp_iterations.push_back(rep.sqp_iterations);
+      if (!rep.optimized) ++M.controller_failures;
     }
-    const double solve_s = fsw.controller_time_s();
+    const double solve_s = rep.controller_time_s;
     res.solve_time_s.push_back(solve_s);
-    if (fsw.command_non_finite()) fail("controller returned a non-finite command", t_k);
-    if (config.keep_sensors) res.controller_commands.push_back(fsw.controller_command());
+    if (rep.non_finite) fail("controller returned a non-finite command", t_k);
+    if (config.keep_sensors) res.controller_commands.push_back(rep.controller_command);
     const double delay = std::min(0.999 * Ts, config.measured_delay ? solve_s : config.compute_delay_s);
     // Advance the plant: the old command until the delay has passed, then the new one.
     const double t_switch = t_k + delay;
@@ -291,16 +285,16 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
       }
       t = plant.time_s();
       if (t >= t_switch - 1e-12 && config.keep_sensors &&
-          (res.commands.empty() || res.commands.back() != fsw.with_mission_throttle(t, fsw.pending_command()))) {
+          (res.commands.empty() || res.commands.back() != fs.pending)) {
         res.command_times_s.push_back(std::max(t_switch, t_prev));
-        res.commands.push_back(fsw.with_mission_throttle(t, fsw.pending_command()));
+        res.commands.push_back(fs.pending);
       }
       const double rec_pos = t / config.record_dt_s;
       if (std::abs(rec_pos - std::round(rec_pos)) < 1e-6) {
         const PlantTruth tr = plant.truth();
-        observe(tr, fsw.mass_kg());
+        observe(tr, fs.mass_kg);
         if (!std::isfinite(tr.position_ned_m.norm()) ||
-            (tr.position_ned_m - tracked(t)).norm() > config.abort_position_error_m) {
+            (tr.position_ned_m - fs.tracked).norm() > config.abort_position_error_m) {
           fail("diverged", t);
           aborted = true;
           break;
@@ -320,7 +314,8 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
   M.touchdown_speed_m_s = plant.contact().touchdown_vertical_speed_m_s;
   if (mission) {
     const ContactRecord& c = plant.contact();
-    const Vec3 target = fsw.plan()->target();
+    const MissionSummary ms = fsw.mission_summary();
+    const Vec3& target = ms.target;
     M.rest_error_xy_m = (end.position_ned_m.head<2>() - target.head<2>()).norm();
     M.landing_error_xy_m = M.rest_error_xy_m;  // eq. 18 at t_end: the vehicle at rest on the pad
     if (c.has_first_touchdown) {
@@ -335,7 +330,7 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
       M.touchdown_tilt_deg = rad2deg(tilt_from_vertical(td.q_body_to_ned));
       M.touchdown_body_rate_deg_s = rad2deg(td.omega_body_rad_s.norm());
       M.fuel_to_touchdown_kg = vehicle.fuel_initial_kg - td.fuel_kg;
-      if (mission->touchdown_detected_s() >= 0) M.detection_delay_s = mission->touchdown_detected_s() - td.t_s;
+      if (ms.touchdown_detected_s >= 0) M.detection_delay_s = ms.touchdown_detected_s - td.t_s;
     }
     if (cut_seen) {
       M.engines_off_time_s = t_cut;
@@ -343,9 +338,9 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
       M.fuel_excess_over_hover_kg = fuel_at_cut - hover_fuel;
       M.max_body_rate_after_cut_deg_s = max_rate_after_cut;
     }
-    M.final_phase = to_string(mission->phase());
-    M.abort_reason = mission->abort_reason();
-    for (const auto& e : mission->events()) res.mission_events.emplace_back(e.first, to_string(e.second));
+    M.final_phase = ms.phase;
+    M.abort_reason = ms.abort_reason;
+    res.mission_events = ms.events;
   }
   M.final_vertical_speed_m_s = end.velocity_ned_m_s(2);
   if (M.touchdown_speed_m_s > S.touchdown_max_vertical_speed_m_s) fail("touchdown too fast", end.t_s);
@@ -360,6 +355,55 @@ ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerP
   M.solve_time_median_s = percentile(res.solve_time_s, 0.5);
   M.solve_time_p99_s = percentile(res.solve_time_s, 0.99);
   return res;
+}
+
+}  // namespace
+
+FlightSoftwareConfig flight_software_config(const ClosedLoopConfig& config, bool flight_test) {
+  FlightSoftwareConfig fc;
+  fc.controller = config.controller;
+  fc.nmpc_method = config.nmpc_method;
+  fc.flight_test = flight_test;
+  fc.disturbance_observer = config.disturbance_observer;
+  // A wall-time cap makes results depend on the machine's load: only the
+  // measured-delay mode (non-deterministic by design) keeps it.
+  fc.nmpc_max_solve_time_s = config.measured_delay ? NmpcSettings{}.max_solve_time_s : 0.0;
+  fc.nmpc_prediction_backlash = config.nmpc_prediction_backlash;
+  fc.nmpc_prediction_backlash_smoothing = config.nmpc_prediction_backlash_smoothing;
+  fc.gimbal_excitation_rad = config.gimbal_excitation_rad;
+  fc.gimbal_excitation_start_s = config.gimbal_excitation_start_s;
+  return fc;
+}
+
+ClosedLoopResult run_closed_loop(const VehicleParams& vehicle, const ControllerParams& controller_given,
+                                 const ScenarioParams& scenario, const ClosedLoopConfig& config, std::uint64_t seed) {
+  const ControllerParams controller = controller_for_config(controller_given, config);  // vtvl/scenario_case.hpp
+  check_config(config);
+  const std::string mode = landing_mode_of(scenario, config);
+  const bool flight_test = mode == "flight_test";
+  const PlantConfig pc = plant_config_for(scenario, config, flight_test, seed);
+  Plant plant(vehicle, scenario, pc, seed);
+
+  // The flight software (vtvl/flight_software.hpp): estimator, mission
+  // manager and flight plan, observer, controller, backlash inverse.
+  FlightSoftware fsw;
+  fsw.setup(vehicle, controller, scenario, flight_software_config(config, flight_test),
+            config.estimator == "ekf" ? nullptr : make_truth_estimator(plant));
+  const std::unique_ptr<FlightSoftwareLink> link = make_local_link(fsw);
+  return fly(vehicle, scenario, config, mode, pc, plant, *link);
+}
+
+ClosedLoopResult run_closed_loop_linked(const VehicleParams& vehicle, const ScenarioParams& scenario,
+                                        const ClosedLoopConfig& config, std::uint64_t seed, FlightSoftwareLink& fsw) {
+  check_config(config);
+  const std::string mode = landing_mode_of(scenario, config);
+  const bool flight_test = mode == "flight_test";
+  if (fsw.flight_test() != flight_test)
+    throw InputError("", "landing_mode", std::string("the flight software flies ") +
+                                             (fsw.flight_test() ? "flight_test" : "paper_compat") + ", the plant " + mode);
+  const PlantConfig pc = plant_config_for(scenario, config, flight_test, seed);
+  Plant plant(vehicle, scenario, pc, seed);
+  return fly(vehicle, scenario, config, mode, pc, plant, fsw);
 }
 
 std::vector<ClosedLoopResult> run_closed_loop_batch(const VehicleParams& vehicle, const ControllerParams& controller,
