@@ -135,3 +135,23 @@ def studies_dir() -> Path:
 def jobs_dir() -> Path:
     """The folder holding :func:`paper_dir` and :func:`studies_dir` (``jobs``): the service's default files root."""
     return paper_dir().parent
+
+
+def program(name: str) -> Path:
+    """A program built with the package (``vtvl_fsw_lcm``, software in the loop): ``$VTVL_<NAME>``, the wheel's
+    ``vtvl/bin/``, else a checkout's build folders (``build/py`` of ``make setup``, ``build/core`` of CMake).
+    FileNotFoundError naming where it looked and how to build it."""
+    import os
+    env_key = "VTVL_" + name.upper().removeprefix("VTVL_")
+    candidates = [Path(os.environ[env_key])] if os.environ.get(env_key) else []
+    shipped = importlib.resources.files("vtvl").joinpath("bin", name)
+    if isinstance(shipped, Path):
+        candidates.append(shipped)
+    root = checkout()
+    if root is not None:
+        candidates += [root / "build" / "py" / name, root / "build" / "core" / name]
+    for c in candidates:
+        if c.is_file() and os.access(c, os.X_OK):
+            return c
+    raise FileNotFoundError(f"{name} not found (looked at {', '.join(map(str, candidates))}): build it with "
+                            f"`make setup` or `cmake --build build/core --target {name}`, or set {env_key}")

@@ -57,19 +57,9 @@ def lcmtypes():
 
 
 def fsw_binary() -> Path:
-    """The flight-software process vtvl_fsw_lcm: $VTVL_FSW_LCM, the wheel's vtvl/bin/, or a checkout's build."""
+    """The flight-software process vtvl_fsw_lcm (vtvl.resources.program)."""
     from vtvl import resources
-    env = os.environ.get("VTVL_FSW_LCM")
-    candidates = [Path(env)] if env else []
-    candidates.append(Path(__file__).resolve().parent / "bin" / "vtvl_fsw_lcm")
-    root = resources.checkout()
-    if root is not None:
-        candidates += [root / "build" / "core" / "vtvl_fsw_lcm", root / "build" / "py" / "vtvl_fsw_lcm"]
-    for c in candidates:
-        if c.is_file() and os.access(c, os.X_OK):
-            return c
-    raise FileNotFoundError("vtvl_fsw_lcm not found (looked at " + ", ".join(map(str, candidates)) +
-                            "): build it with `cmake --build build/core --target vtvl_fsw_lcm`, or set VTVL_FSW_LCM")
+    return resources.program("vtvl_fsw_lcm")
 
 
 def _files(scenario: str, vehicle, controller, scenario_file):
