@@ -101,9 +101,12 @@ def _logged_ids(log: Path, sid: int) -> set:
 
 def test_submit_follow_sse_download_csv_and_report(cluster, tmp_path):
     log = tmp_path / "progress.lcmlog"
-    logger = subprocess.Popen(["lcm-logger", f"--lcm-url={LCM_URL}", "-c", "VTVL_STUDY_.*", "--flush-interval=20",
+    # a receive buffer of its own far above the default: on a loaded machine a burst of progress datagrams
+    # (task_done, heldout, study_done together) overflowed the default and lcm-logger lost one
+    logger_url = LCM_URL + ("&" if "?" in LCM_URL else "?") + "recv_buf_size=4194304"
+    logger = subprocess.Popen(["lcm-logger", f"--lcm-url={logger_url}", "-c", "VTVL_STUDY_.*", "--flush-interval=20",
                                "-f", str(log)],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                              stdout=subprocess.DEVNULL, stderr=open(tmp_path / "lcm-logger.err", "w"))
     try:
         cluster.start_service()
         assert httpx.get(f"{cluster.url}/v1/health").json()["lcm_live"] is True
@@ -128,7 +131,8 @@ def test_submit_follow_sse_download_csv_and_report(cluster, tmp_path):
             missing = sorted(relayed_ids - _logged_ids(log, sid))
             kinds = {e["id"]: e["event"] for e in events}
             raise AssertionError(f"lcm-logger's file lacks relayed events {[(i, kinds.get(i)) for i in missing]} "
-                                 f"({log.stat().st_size if log.exists() else 0} bytes)") from None
+                                 f"({log.stat().st_size if log.exists() else 0} bytes; lcm-logger said: "
+                                 f"{(tmp_path / 'lcm-logger.err').read_text()[-500:]!r})") from None
     finally:
         logger.send_signal(2)
         logger.wait(10)
