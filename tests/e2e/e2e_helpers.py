@@ -125,3 +125,21 @@ class Cluster:
             except subprocess.TimeoutExpired:
                 pass
             p.close()
+
+
+NETNS_SETUP = "ip link set lo up && ip link set lo multicast on && ip route add 224.0.0.0/4 dev lo"
+
+
+def run_cases_in_netns(cases_file: Path, marker_env: str, timeout_s: float, what: str) -> None:
+    """Run a pytest file of cases under ``unshare -n`` (loopback up, multicast on it, 224.0.0.0/4 routed to it:
+    no packet can reach another address); `marker_env`=1 tells the inner run it is inside. Asserts that every
+    case passed (none failed, skipped or errored); the inner output is echoed."""
+    cmd = ["unshare", "-n", "sh", "-c", f'{NETNS_SETUP} && exec "$0" -m pytest -q -p no:cacheprovider -rA "$1"',
+           sys.executable, str(cases_file)]
+    r = subprocess.run(cmd, cwd=REPO, env={**os.environ, marker_env: "1"}, capture_output=True, text=True,
+                       timeout=timeout_s)
+    sys.stdout.write(r.stdout[-20000:])
+    sys.stderr.write(r.stderr[-5000:])
+    assert r.returncode == 0, f"{what} failed (output above)"
+    tail = r.stdout.strip().splitlines()[-1]
+    assert "passed" in tail and "failed" not in tail and "skipped" not in tail and "error" not in tail, tail
