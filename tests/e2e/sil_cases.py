@@ -51,13 +51,13 @@ def scenario_file(tmp: Path, duration_s: float, **changes) -> Path:
     return p
 
 
-def fsw(tmp: Path, port: int, scenario: str, sfile: Path, *extra: str) -> Proc:
-    return Proc(f"fsw-{port}", [PYTHON, "-m", "vtvl.cli", "fsw", "--lcm", url(port), "--scenario", scenario,
+def fsw(tmp: Path, port: int, scenario: str, sfile: Path, *extra: str, prefix: tuple = ()) -> Proc:
+    return Proc(f"fsw-{port}", [*prefix, PYTHON, "-m", "vtvl.cli", "fsw", "--lcm", url(port), "--scenario", scenario,
                                 "--scenario-file", str(sfile), *extra], tmp)
 
 
-def plant(tmp: Path, port: int, scenario: str, sfile: Path, seed: int, *extra: str) -> Proc:
-    return Proc(f"plant-{port}", [PYTHON, "-m", "vtvl.cli", "plant", "--lcm", url(port), "--scenario", scenario,
+def plant(tmp: Path, port: int, scenario: str, sfile: Path, seed: int, *extra: str, prefix: tuple = ()) -> Proc:
+    return Proc(f"plant-{port}", [*prefix, PYTHON, "-m", "vtvl.cli", "plant", "--lcm", url(port), "--scenario", scenario,
                                   "--scenario-file", str(sfile), "--seed", str(seed), "--out",
                                   str(tmp / "result.json"), *extra], tmp)
 
@@ -159,14 +159,20 @@ def test_kill_9_of_the_flight_software_aborts_the_flight(tmp_path):
 
 
 def test_recorded_clean_flight_gives_no_significant_discrepancy(tmp_path):
-    """Scenario I, no wind, no CG offset (as vtvl synth-log makes a clean flight), recorded by lcm-logger."""
+    """Scenario I, no wind, no CG offset (as vtvl synth-log makes a clean flight), recorded by lcm-logger. In
+    lock-step the plant publishes as fast as it can integrate; on a loaded machine the logger fell behind and lost
+    sensor datagrams (UDP), so it runs at a higher priority than the flight (nice -10 against 10; the tests run as
+    root) with a large receive buffer. The recording must hold every command the plant applied (checked)."""
     port = 7683
     sfile = scenario_file(tmp_path, 12.0)
     log = tmp_path / "flight.lcmlog"
-    logger = Proc("logger", ["lcm-logger", f"--lcm-url={url(port)}", "-c", "VTVL_SIL_.*", str(log)], tmp_path)
+    logger = Proc("logger", ["nice", "-n", "-10", "lcm-logger", f"--lcm-url={url(port)}&recv_buf_size=4194304",
+                             "-c", "VTVL_SIL_.*", str(log)], tmp_path)
     wait_for(lambda: log.exists(), 30, what="lcm-logger's file")
-    f = fsw(tmp_path, port, "I", sfile, "--landing-mode", "paper_compat")
-    p = plant(tmp_path, port, "I", sfile, 7, "--no-wind", "--no-cg-offset", "--landing-mode", "paper_compat")
+    low = ("nice", "-n", "10")  # the flight's two processes yield to the logger
+    f = fsw(tmp_path, port, "I", sfile, "--landing-mode", "paper_compat", prefix=low)
+    p = plant(tmp_path, port, "I", sfile, 7, "--no-wind", "--no-cg-offset", "--landing-mode", "paper_compat",
+              prefix=low)
     assert finish(p, "the plant") == 0, p.text()[-3000:]
     assert finish(f, "the flight software", 60) == 0
     size = log.stat().st_size
