@@ -65,14 +65,9 @@ def fsw_binary() -> Path:
 def _files(scenario: str, vehicle, controller, scenario_file):
     """(vehicle text+doc, scenario text+doc, controller doc as case `scenario` flies it, the case)."""
     from vtvl import _core
-    from vtvl.files import default_path, read_json_source
-    from vtvl.simulate import resolve_case
-    vtext, _, vdoc = read_json_source(vehicle if vehicle is not None else default_path("vehicle"), "vehicle")
-    stext, slabel, sdoc = read_json_source(scenario_file if scenario_file is not None else default_path("scenario"),
-                                           "scenario")
-    _, _, ctrl_src, case = resolve_case(sdoc, slabel, scenario, controller)
-    ctext, clabel, cdoc = read_json_source(ctrl_src, "controller")
-    _core.validate_controller(ctext, clabel)
+    from vtvl.simulate import read_case_files
+    cf = read_case_files(scenario, vehicle, controller, scenario_file)
+    vtext, vdoc, stext, sdoc, ctext, cdoc, case = cf.vtext, cf.vdoc, cf.stext, cf.sdoc, cf.ctext, cf.cdoc, cf.case
     # the controller file as the case flies it (the EKF's process model, the backlash inverse)
     changes = _core.scenario_case_controller(ctext, stext, scenario)
     cdoc = copy.deepcopy(cdoc)

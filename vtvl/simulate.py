@@ -72,6 +72,33 @@ def summarize(df: pd.DataFrame) -> dict:
     return out
 
 
+@dataclass
+class CaseFiles:
+    """The files one scenario case flies, read and checked: texts (for the core), documents, the case."""
+    vtext: str
+    vdoc: dict
+    stext: str
+    sdoc: dict
+    ctext: str
+    clabel: str
+    cdoc: dict
+    plant: str
+    kind: str
+    case: dict
+
+
+def read_case_files(scenario: str, vehicle=None, controller=None, scenario_file=None) -> CaseFiles:
+    """Read the vehicle and scenario files (the shipped defaults where None), resolve the case `scenario`
+    (:func:`resolve_case`) and read and validate its controller file."""
+    vtext, _, vdoc = read_json_source(vehicle if vehicle is not None else default_path("vehicle"), "vehicle")
+    stext, slabel, sdoc = read_json_source(scenario_file if scenario_file is not None else default_path("scenario"),
+                                           "scenario")
+    plant, kind, ctrl_src, case = resolve_case(sdoc, slabel, scenario, controller)
+    ctext, clabel, cdoc = read_json_source(ctrl_src, "controller")
+    _core.validate_controller(ctext, clabel)
+    return CaseFiles(vtext, vdoc, stext, sdoc, ctext, clabel, cdoc, plant, kind, case)
+
+
 def resolve_case(scenario_doc: dict, scenario_label_path: str, label: str, controller: PathOrDict | None):
     """(plant, controller kind, controller source, case) of a scenario label.
 
@@ -115,12 +142,9 @@ def simulate(scenario: str = "I", seeds=(0,), vehicle: PathOrDict | None = None,
 
     `stop`: a callable the core asks once per controller step; when it returns true the flight ends
     at once with RuntimeError ('flight stopped by the caller at t = ... s')."""
-    vtext, _, _ = read_json_source(vehicle if vehicle is not None else default_path("vehicle"), "vehicle")
-    stext, slabel, sdoc = read_json_source(scenario_file if scenario_file is not None else default_path("scenario"),
-                                           "scenario")
-    plant, kind, ctrl_src, case = resolve_case(sdoc, slabel, scenario, controller)
-    ctext, clabel, _ = read_json_source(ctrl_src, "controller")
-    _core.validate_controller(ctext, clabel)
+    cf = read_case_files(scenario, vehicle, controller, scenario_file)
+    vtext, stext, ctext, clabel = cf.vtext, cf.stext, cf.ctext, cf.clabel
+    plant, kind, case = cf.plant, cf.kind, cf.case
     seeds = [int(s) for s in seeds]
     core_options = dict(plant_options)
     runs: list[dict] = []
