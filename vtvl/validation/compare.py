@@ -204,6 +204,7 @@ class BenchProblem(Problem):
             self.cmds[["cmd_gimbal_x_rad", "cmd_gimbal_y_rad", "cmd_gimbal_z_rad"]] = 0.0
         else:
             self.cmds["cmd_throttle"] = 0.0
+        self.gimbal0 = self.gimbal_start()  # once: every replay starts there
 
     def gimbal_start(self) -> list[float]:
         """Where the gimbal (and the chain before it) stands at the start: the first encoder reading of each axis
@@ -218,7 +219,7 @@ class BenchProblem(Problem):
 
     def predict(self, effects: dict) -> dict[str, np.ndarray]:
         sigma0 = float(np.clip(self.cmds["cmd_throttle"].iloc[0], 0, 1)) if self.kind == "thrust_bench" else 0.0
-        g0 = self.gimbal_start()
+        g0 = self.gimbal0
         tr = replay_actuators(self.vehicle, effects, self.cmds, self.duration, sigma0, g0)
         tt = tr["time_s"].to_numpy()
         out = {}
