@@ -18,7 +18,9 @@ from vtvl.study.store import Store  # noqa: E402
 def test_eight_workers_claiming_at_once_run_every_task_exactly_once(tmp_path):
     c = Cluster(tmp_path, lcm_url=None)
     try:
-        workers = [c.start_worker(f"w{i}", extra=["--poll", "0.02"]) for i in range(8)]
+        # a lease far longer than any stall of eight processes on two loaded cores: this test is about the
+        # claim; a lease that expired under load is taken over (test_study_lifecycle.py, test_study_store.py)
+        workers = [c.start_worker(f"w{i}", lease_s=60.0, extra=["--poll", "0.02"]) for i in range(8)]
         wait_for(lambda: all("started on" in w.text() for w in workers), what="eight idle workers")
         store = Store(c.db)  # the study appears while all eight are polling: they claim at once
         doc = study("eight", divisions=23, optimizer={"max_evaluations": 8, "fd_step": 1e-4})
