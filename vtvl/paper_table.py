@@ -14,12 +14,17 @@ Student-t interval, as a change relative to the baseline's mean, next to the
 paper's relative change. The seeds are common to every scenario, so the
 pairing removes the seed-to-seed spread.
 
+Both tables are flown on seeds 100-119 by default (FIRST_SEED): the weight-tuning
+studies train on seeds 0-9 and hold out 100-119, so a tuned scenario is judged
+on seeds it was not fitted to.
+
 The flight-test table flies the same labels and seeds in the `flight_test`
 landing mode (touchdown detected from the sensors, engines cut) and gives
 the touchdown metrics (FLIGHT_TEST_METRICS) with the same interval rules
-(`vtvl.stats`), the number of tipped flights, and paired II-I and III-II
-differences of the touchdown error, the fuel to touchdown and the fuel over
-the hover burn.
+(`vtvl.stats`), the number of tipped flights, and the paired differences of
+the touchdown error, the fuel to touchdown and the fuel over the hover burn
+(FLIGHT_TEST_PAIRS: II-I, III-II, and the flight-test-tuned III-ft and IV-ft,
+labels Table 4 leaves out, against II and I).
 
 A core that does not know the `landing_mode` option yet flies its default;
 each table records the mode requested and the mode the flights report.
@@ -42,6 +47,13 @@ from vtvl.stats import (BOOTSTRAP_RESAMPLES, MIN_SEEDS_FOR_INTERVAL, STUDENT_T, 
 METRICS = ("landing_error_xy_m", "fuel_used_kg", "rms_position_error_m")
 HEADERS = ("landing error xy [m]", "fuel used [kg]", "RMS position error [m]")
 ORDER = ("I", "II", "II-naive", "III", "IV", "pid")
+#: the labels flown with the weights tuned in flight-test mode (paper-weights-flight-test study): the
+#: flight-test table's, not Table 4's
+FLIGHT_TEST_TUNED = ("III-ft", "IV-ft")
+FLIGHT_TEST_ORDER = ("I", "II", "III", "IV", "III-ft", "IV-ft", "II-naive", "pid")
+#: the first seed of both tables: the tuning studies train on seeds 0-9 and hold out 100-119, so the
+#: tables are flown on the held-out seeds
+FIRST_SEED = 100
 # (scenario, baseline): the paper's claims "IV vs II" and "IV vs I", and III vs II (tuning on the mismatch plant).
 PAIRS = (("IV", "II"), ("IV", "I"), ("III", "II"))
 
@@ -51,7 +63,7 @@ FLIGHT_TEST_METRICS = ("touchdown_error_xy_m", "touchdown_v_down_m_s", "detectio
                        "fuel_to_touchdown_kg", "fuel_excess_over_hover_kg", "rest_error_xy_m")
 FLIGHT_TEST_HEADERS = ("touchdown error xy [m]", "touchdown v_down [m/s]", "detection delay [s]",
                        "fuel to touchdown [kg]", "fuel over hover [kg]", "rest error xy [m]")
-FLIGHT_TEST_PAIRS = (("II", "I"), ("III", "II"))
+FLIGHT_TEST_PAIRS = (("II", "I"), ("III", "II"), ("III-ft", "II"), ("IV-ft", "II"), ("IV-ft", "I"))
 FLIGHT_TEST_PAIRED = ("touchdown_error_xy_m", "fuel_to_touchdown_kg", "fuel_excess_over_hover_kg")
 
 
@@ -136,21 +148,23 @@ def simulate_in_mode(label: str, landing_mode: str, **kwargs):
 
 def run_table(seeds: int = 20, labels: list[str] | None = None, nmpc_method: str = "", threads: int = 0,
               progress=None, landing_mode: str = TABLE4_LANDING_MODE, metrics=METRICS, pairs=PAIRS,
-              paired_metrics=None) -> dict:
-    """Fly `labels` over seeds 0..seeds-1 in `landing_mode`; per row the summaries of `metrics`.
+              paired_metrics=None, first_seed: int = 0, order=ORDER, exclude=FLIGHT_TEST_TUNED) -> dict:
+    """Fly `labels` over seeds first_seed .. first_seed + seeds - 1 in `landing_mode`; per row the summaries
+    of `metrics`. Without `labels`: the scenario file's labels in `order`, then the rest, less `exclude`.
 
     The default is Table 4 (paper_compat, eqs. 18-20, the paper's pairs); `run_flight_test_table`
     is the same with the touchdown metrics in flight-test mode.
     """
     _, _, sdoc = read_json_source(default_path("scenario"), "scenario")
     cases = list(sdoc.get("scenarios", {}))
-    labels = labels or [c for c in ORDER if c in cases] + [c for c in cases if c not in ORDER]
+    labels = labels or [c for c in order if c in cases] + [c for c in cases if c not in order and c not in exclude]
+    seed_list = list(range(int(first_seed), int(first_seed) + int(seeds)))
     paper = paper_results()
     rows, modes = [], []
     for label in labels:
         t0 = time.perf_counter()
         try:
-            run, mode = simulate_in_mode(label, landing_mode, seeds=range(seeds), nmpc_method=nmpc_method,
+            run, mode = simulate_in_mode(label, landing_mode, seeds=seed_list, nmpc_method=nmpc_method,
                                          threads=threads, keep_trajectories=False)
         except _core.InputError as e:
             rows.append({"scenario": label, "error": str(e)})
@@ -159,16 +173,18 @@ def run_table(seeds: int = 20, labels: list[str] | None = None, nmpc_method: str
         rows.append(table_row(label, run, metrics, paper.get(label), mode, time.perf_counter() - t0))
         if progress:
             progress(label, rows[-1])
-    return {"seeds": list(range(seeds)), "nmpc_method": nmpc_method or "file",
+    return {"seeds": seed_list, "nmpc_method": nmpc_method or "file",
             "landing_mode": merge_modes(landing_mode, modes), "metrics": list(metrics), "rows": rows,
             "comparisons": comparisons(rows, paper, pairs, paired_metrics or metrics)}
 
 
 def run_flight_test_table(seeds: int = 20, labels: list[str] | None = None, nmpc_method: str = "",
-                          threads: int = 0, progress=None) -> dict:
-    """The flight-test table: touchdown metrics in flight-test mode, paired II-I and III-II."""
+                          threads: int = 0, progress=None, first_seed: int = 0) -> dict:
+    """The flight-test table: touchdown metrics in flight-test mode, paired as FLIGHT_TEST_PAIRS (the
+    flight-test-tuned III-ft and IV-ft against II and I)."""
     return run_table(seeds, labels, nmpc_method, threads, progress, FLIGHT_TEST_LANDING_MODE,
-                     FLIGHT_TEST_METRICS, FLIGHT_TEST_PAIRS, FLIGHT_TEST_PAIRED)
+                     FLIGHT_TEST_METRICS, FLIGHT_TEST_PAIRS, FLIGHT_TEST_PAIRED, first_seed,
+                     order=FLIGHT_TEST_ORDER, exclude=())
 
 
 def table_row(label: str, run, metrics, paper: dict | None, mode: dict, wall_s: float) -> dict:
@@ -280,7 +296,7 @@ def markdown(table: dict) -> str:
 
 
 def flight_test_markdown(table: dict) -> str:
-    """The flight-test table: touchdown metrics per scenario, tipped count, paired II-I and III-II."""
+    """The flight-test table: touchdown metrics per scenario, tipped count, the FLIGHT_TEST_PAIRS."""
     n = len(table["seeds"])
     lines = ["| scenario | stable | tipped | " + " | ".join(f"{h}, mean [95 % CI] over {n} seeds"
                                                            for h in FLIGHT_TEST_HEADERS) + " |",
@@ -323,10 +339,12 @@ def cmd_paper_table(args) -> int:
         written.extend([out / f"{name}.md", out / f"{name}.json"])
 
     if args.table in ("table4", "both"):
-        table = run_table(args.seeds, labels, args.method or "", args.threads, progress)
+        table = run_table(args.seeds, labels, args.method or "", args.threads, progress,
+                          first_seed=args.first_seed)
         publish("table4", table, markdown(table), f"Table 4 (eqs. 18-20, {TABLE4_LANDING_MODE} mode)")
     if args.table in ("flight-test", "both"):
-        table = run_flight_test_table(args.seeds, labels, args.method or "", args.threads, progress)
+        table = run_flight_test_table(args.seeds, labels, args.method or "", args.threads, progress,
+                                      first_seed=args.first_seed)
         publish("flight_test", table, flight_test_markdown(table),
                 f"Flight test ({FLIGHT_TEST_LANDING_MODE} mode: touchdown detected, engines cut)")
     print(f"  written: {', '.join(map(str, written))}")
@@ -337,6 +355,8 @@ def register(sub) -> None:
     p = sub.add_parser("paper-table",
                        help="the paper's scenarios over N seeds beside its Table 4, and a flight-test table")
     p.add_argument("--seeds", type=int, default=20, help="seeds per scenario (default 20)")
+    p.add_argument("--first-seed", type=int, default=FIRST_SEED,
+                   help=f"first seed (default {FIRST_SEED}: the tuning studies' held-out seeds; they train on 0-9)")
     p.add_argument("--scenario", action="append", help="only this scenario label (repeatable)")
     p.add_argument("--method", default=None, choices=["sqp", "rti"], help="NMPC method (default: the file's)")
     p.add_argument("--threads", type=int, default=0, help="C++ threads (default: all cores)")

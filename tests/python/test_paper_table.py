@@ -220,3 +220,21 @@ def test_relative_interval_of_a_negative_baseline_stays_ordered():
     rel = sorted([100 * lo / base.mean(), 100 * hi / base.mean()])
     assert c["rel_ci95_pct"][0] <= c["rel_pct"] <= c["rel_ci95_pct"][1]
     assert np.allclose(c["rel_ci95_pct"], rel, rtol=1e-6)
+
+
+def test_default_labels_and_seeds_table4_leaves_the_flight_test_tuned_labels_to_the_flight_test_table(monkeypatch):
+    calls = []
+    monkeypatch.setattr(paper_table, "simulate", fake_simulate(calls))
+    t4 = paper_table.run_table(seeds=2, first_seed=100)
+    flown4 = [label for label, _ in calls]
+    # the shipped scenario file's labels, Table 4's order first; III-ft / IV-ft are the flight-test table's
+    assert flown4[:6] == ["I", "II", "II-naive", "III", "IV", "pid"] and "III-ft" not in flown4
+    assert t4["seeds"] == [100, 101]
+    calls.clear()
+    ft = paper_table.run_flight_test_table(seeds=2, first_seed=100)
+    flown = [label for label, _ in calls]
+    assert flown[:6] == ["I", "II", "III", "IV", "III-ft", "IV-ft"] and ft["seeds"] == [100, 101]
+    # the fake has no III-ft: its row says why, and its pairs are left out, not faked
+    rows = {r["scenario"]: r for r in ft["rows"]}
+    assert "error" in rows["III-ft"] and "error" in rows["IV-ft"]
+    assert {(c["scenario"], c["baseline"]) for c in ft["comparisons"]} == {("II", "I"), ("III", "II")}

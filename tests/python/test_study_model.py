@@ -136,3 +136,40 @@ def test_resolved_study_is_self_contained_and_hash_stable(tmp_path):
     doc = copy.deepcopy(rs.resolved_doc)
     doc["seeds"] = [5]
     assert load_study(doc).hash != rs.hash
+
+
+def test_landing_mode_reaches_the_flights_and_a_touchdown_metric_needs_a_touchdown(tmp_path):
+    from vtvl.study.evaluate import closed_loop
+    from vtvl.study.problem import TaskProblem
+    from vtvl.study.plan import create_study
+    from vtvl.study.store import Store
+    doc = json.loads(PAPER_WEIGHTS.read_text())
+    assert doc["base"]["landing_mode"] == "paper_compat"
+    doc["objectives"][1]["metric"] = "touchdown_error_xy_m"
+    with pytest.raises(StudyFileError) as err:
+        load_study(copy.deepcopy(doc), base_dir=REPO / "jobs" / "studies")
+    e = str(err.value)
+    assert "objectives[1].metric" in e and "paper_compat flies no touchdown" in e
+    doc["base"]["landing_mode"] = "flight_test"
+    doc["base"]["duration_s"] = 4.0
+    rs = load_study(doc, base_dir=REPO / "jobs" / "studies")
+    store = Store(tmp_path / "s.db")
+    sid, _ = create_study(store, rs)
+    problem = TaskProblem(rs, store.tasks(sid)[0], store, sid, executor=None)
+    case, case_hash = problem._case(rs.baseline_values(), rs.base_documents())
+    assert case["landing_mode"] == "flight_test"
+    m = closed_loop(case, 100)
+    assert m["landing_mode"] == "flight_test" and "touchdown_error_xy_m" in m
+    # the same design in paper_compat: another evaluation key, a flight without the touchdown metrics
+    doc["base"]["landing_mode"] = "paper_compat"
+    doc["objectives"][1]["metric"] = "landing_error_xy_m"
+    rs2 = load_study(doc, base_dir=REPO / "jobs" / "studies")
+    case2, hash2 = TaskProblem(rs2, store.tasks(sid)[0], store, sid, executor=None)._case(
+        rs2.baseline_values(), rs2.base_documents())
+    assert hash2 != case_hash and closed_loop(case2, 100)["landing_mode"] == "paper_compat"
+    # a study that leaves the mode to the scenario file keeps its evaluation keys: no landing_mode in the case
+    doc["base"]["landing_mode"] = ""
+    rs3 = load_study(doc, base_dir=REPO / "jobs" / "studies")
+    case3, _ = TaskProblem(rs3, store.tasks(sid)[0], store, sid, executor=None)._case(
+        rs3.baseline_values(), rs3.base_documents())
+    assert "landing_mode" not in case3

@@ -26,6 +26,7 @@ class _Imgs(HTMLParser):
 def test_report_flies_the_best_point_per_objective(tmp_path):
     doc = json.loads((REPO / "jobs" / "studies" / "paper-weights.json").read_text())
     doc["base"]["duration_s"] = 3.0  # a short flight is enough to draw
+    doc["pareto"] = {"weighted_sum": {"weights": [[1, 0.2], [0.2, 1]]}, "select_weights": [1, 1]}  # two tasks
     rs = load_study(doc, base_dir=REPO / "jobs" / "studies")
     store = Store(tmp_path / "s.db")
     sid, _ = create_study(store, rs)

@@ -117,7 +117,8 @@ def closed_loop(case: dict, seed: int) -> dict:
     run = vtvl.simulate(case["scenario_label"], seeds=[seed], vehicle=case["vehicle"], controller=case["controller"],
                         scenario_file=case["scenario"], estimator=case.get("estimator", "ekf"),
                         nmpc_method=case.get("nmpc_method", ""), compute_delay_s=case.get("compute_delay_s", 0.01),
-                        threads=1, keep_trajectories=False, stop=should_stop)
+                        threads=1, keep_trajectories=False, stop=should_stop,
+                        **({"landing_mode": case["landing_mode"]} if case.get("landing_mode") else {}))
     m = dict(run.runs[0]["metrics"])
     m["stable"] = bool(m["stable"])
     return m

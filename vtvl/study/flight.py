@@ -27,7 +27,8 @@ def fly(rs, design: dict, seed: int, stop: Optional[Callable[[], bool]] = None):
     b = rs.study.base
     run = vtvl.simulate(b.scenario_label, seeds=[int(seed)], vehicle=docs["vehicle"], controller=docs["controller"],
                         scenario_file=rs.scenario, estimator=b.estimator, nmpc_method=b.nmpc_method,
-                        compute_delay_s=b.compute_delay_s, threads=1, keep_trajectories=True, stop=stop)
+                        compute_delay_s=b.compute_delay_s, threads=1, keep_trajectories=True, stop=stop,
+                        **({"landing_mode": b.landing_mode} if b.landing_mode else {}))
     metrics = dict(run.runs[0]["metrics"])
     metrics["stable"] = bool(metrics["stable"])
     return next(iter(run.trajectories.values())), metrics

@@ -51,6 +51,10 @@ CLOSED_LOOP_METRICS = {
     "qp_iterations_p99", "sqp_iterations_median", "sqp_iterations_p99", "solve_time_median_s", "solve_time_p99_s",
     "controller_failures", "t_end_s",
 }
+#: per-seed metrics of the flight-test landing (landing mode flight_test): a paper_compat flight has no touchdown
+TOUCHDOWN_METRICS = {"touchdown_error_xy_m", "rest_error_xy_m", "touchdown_v_down_m_s", "touchdown_v_horizontal_m_s",
+                     "touchdown_tilt_deg", "detection_delay_s", "fuel_to_touchdown_kg", "fuel_excess_over_hover_kg"}
+CLOSED_LOOP_METRICS |= TOUCHDOWN_METRICS
 #: quantities of the design itself (no flight), computed once per design
 DESIGN_QUANTITIES = {"thrust_to_weight"}
 #: wall-clock quantities: reported, never allowed to drive a result that must repeat
@@ -103,6 +107,7 @@ class Base(_Model):
     scenario_label: str
     estimator: Literal["ekf", "truth"] = "ekf"
     nmpc_method: Literal["", "sqp", "rti"] = ""
+    landing_mode: Literal["", "flight_test", "paper_compat"] = ""  # '' = the scenario file's landing.mode
     duration_s: Optional[float] = None
     compute_delay_s: float = 0.01
     fuel_tanks: Optional[list[FuelTank]] = None
@@ -550,6 +555,9 @@ def _check_meaning(study: Study, docs: dict, label: str) -> None:
                                  "they are reported, never optimised (use qp_iterations_p99)")
         if metrics.count(o.metric) > 1:
             raise StudyFileError(label, f"objectives[{i}].metric", f"duplicate objective {o.metric!r}")
+        if o.metric in TOUCHDOWN_METRICS and study.base.landing_mode == "paper_compat":
+            raise StudyFileError(label, f"objectives[{i}].metric", f"{o.metric!r} is a touchdown metric: "
+                                 "base.landing_mode paper_compat flies no touchdown")
     for i, c in enumerate(study.constraints):
         here = f"constraints[{i}]"
         if closed_loop and c.quantity not in CLOSED_LOOP_METRICS | DESIGN_QUANTITIES:
@@ -557,6 +565,9 @@ def _check_meaning(study: Study, docs: dict, label: str) -> None:
         if c.quantity in TIMING_METRICS:
             raise StudyFileError(label, f"{here}.quantity", "solve times are measured, not repeatable: use "
                                  "qp_iterations_p99 as the computational margin")
+        if c.quantity in TOUCHDOWN_METRICS and study.base.landing_mode == "paper_compat":
+            raise StudyFileError(label, f"{here}.quantity", f"{c.quantity!r} is a touchdown metric: "
+                                 "base.landing_mode paper_compat flies no touchdown")
         if c.statistic == "all":
             if c.lower is not None or c.upper is not None:
                 raise StudyFileError(label, f"{here}.statistic", "'all' takes no bounds (the metric must hold on "

@@ -136,6 +136,8 @@ class TaskProblem:
         case = {"evaluator": self.study.evaluator, "design": values, "vehicle": docs["vehicle"],
                 "controller": docs["controller"], "scenario": self.rs.scenario, "scenario_label": b.scenario_label,
                 "estimator": b.estimator, "nmpc_method": b.nmpc_method, "compute_delay_s": b.compute_delay_s}
+        if b.landing_mode:  # only when set: a study that leaves it to the scenario keeps its evaluation keys
+            case["landing_mode"] = b.landing_mode
         hashed = {k: v for k, v in case.items() if k != "scenario"}
         hashed["scenario_sha256"] = self.scenario_hash
         return case, hashlib.sha256(canonical_json(hashed).encode()).hexdigest()
