@@ -127,7 +127,11 @@ def test_a_running_study_updates_from_sse_and_cancel_from_the_page_ends_it(brows
     before = driver.execute_script("return {...window.vtvlUi.counters}")
     worker = cluster.start_worker("ui-w1", env={"VTVL_STUDY_ANALYTIC_SLEEP_S": "0.03"}, lease_s=10)
     mut = lambda: driver.execute_script("return window.__mut")  # noqa: E731
-    wait_for(lambda: mut()["tasks"] >= 5 and mut()["pareto"] >= 1 and mut()["map"] >= 1, 120,
+    now = lambda: driver.execute_script("return {...window.vtvlUi.counters}")  # noqa: E731
+    # the DOM changes, and the page's own count of the Pareto redraws it made on events (a DOM mutation
+    # alone may be Plotly finishing the first draw on a loaded machine)
+    wait_for(lambda: mut()["tasks"] >= 5 and mut()["pareto"] >= 1 and mut()["map"] >= 1
+             and now()["paretoUpdates"] > before["paretoUpdates"], 120,
              what="task table, Pareto chart and design map updates from the event stream")
     assert "running" in _text(driver, "#task-table tbody")
     SHOTS.mkdir(parents=True, exist_ok=True)
@@ -249,3 +253,14 @@ def test_a_design_map_of_10000_evaluations_arrives_as_one_payload(browser, clust
     urls = requested_urls(driver.get_log("performance"))
     log["urls"] += urls
     assert sum(f"/v1/studies/{sid}/designs" in u for u in urls) == 1, urls
+    # a reload with the token stored: the page starts the study's reads beside /v1/me (api.js prefetch)
+    # and shows the study from them: still one request of each, the same map
+    driver.refresh()
+    wait_for(lambda: driver.execute_script("return performance.getEntriesByName('design-map-rendered').length"),
+             120, what="the design map after the reload")
+    assert driver.find_element(By.ID, "design-map").get_attribute("data-points") == "5000"
+    urls = requested_urls(driver.get_log("performance"))
+    log["urls"] += urls
+    for route in ("designs", "tasks", "pareto.json?all=true"):
+        assert sum(u.endswith(f"/v1/studies/{sid}/{route}") for u in urls) == 1, (route, urls)
+    assert sum(u.endswith(f"/v1/studies/{sid}") for u in urls) == 1, urls

@@ -25,8 +25,27 @@ async function fail(r, path) {
   throw new ApiError(r.status, detail, path);
 }
 
+const early = new Map();  // "GET <path> <etag>" -> the promise of a request started by prefetch()
+
+/** Start the GET that `api(path, {etag})` will make, now: the page calls it for a study's reads at its
+ *  first script, so they run while it asks who the token is instead of after (one request either way).
+ *  An early request that fails is made again by the api() call that wants it (which reports the error). */
+export function prefetch(path, { etag = null } = {}) {
+  const k = `GET ${path} ${etag}`;
+  if (early.has(k)) return;
+  const p = api(path, { etag, early: false });
+  p.catch(() => {});
+  early.set(k, p);
+}
+
 /** GET or POST `path`, JSON back; throws ApiError with the status and the service's detail. */
-export async function api(path, { method = "GET", etag = null } = {}) {
+export async function api(path, { method = "GET", etag = null, early: takeEarly = true } = {}) {
+  const k = `${method} ${path} ${etag}`;
+  if (takeEarly && early.has(k)) {
+    const p = early.get(k);
+    early.delete(k);
+    try { return await p; } catch (e) { /* made again below */ }
+  }
   const h = headers({ Accept: "application/json" });
   if (etag) h["If-None-Match"] = etag;
   const r = await fetch(path, { method, headers: h });

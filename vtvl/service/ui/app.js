@@ -2,13 +2,26 @@
 // sessionStorage only), the hash routes #/ (studies list) and #/studies/<id> (one study, live), and the
 // page's message line. window.vtvlUi exposes the counters and actions the browser tests read.
 
-import { ApiError, api, setToken, token } from "./api.js";
+import { ApiError, api, prefetch, setToken, token } from "./api.js";
 import { loadPlotly } from "./charts.js";
 import { el } from "./dom.js";
 import { showStudies } from "./studies.js";
 import { cancel, counters, showStudy } from "./study.js";
 
 loadPlotly();  // compiles while the first requests run
+// A page opened on a study starts the study's reads beside the check of who the token is (showStudy
+// takes them), once it knows they are allowed: with a stored token at once, in local mode once the
+// health route says so; never without either (no 401 to log).
+const opened = location.hash.match(/^#\/studies\/(\d+)$/);
+let prefetched = false;
+function prefetchOpenedStudy() {
+  if (!opened || prefetched) return;
+  prefetched = true;
+  const base = `/v1/studies/${opened[1]}`;
+  for (const p of [base, `${base}/tasks`, `${base}/pareto.json?all=true`]) prefetch(p);
+  prefetch(`${base}/designs`, { etag: "" });
+}
+if (token()) prefetchOpenedStudy();
 const view = document.getElementById("view");
 const message = document.getElementById("message");
 let me = null;
@@ -23,6 +36,7 @@ async function whoAmI() {
   if (!token()) {  // without a token only local mode answers /v1/me: ask the open health route first
     const h = await api("/v1/health");
     if (h.local_mode !== true) return false;
+    prefetchOpenedStudy();
   }
   try {
     me = await api("/v1/me");
