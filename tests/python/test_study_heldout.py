@@ -23,7 +23,7 @@ from vtvl.study.plan import create_study
 from vtvl.study.runner import run_study
 from vtvl.study.store import Store
 
-from study_helpers import rosenbrock
+from study_helpers import REPO, rosenbrock
 
 VALIDATION = [11, 12, 13, 14]
 PID = {
@@ -109,6 +109,30 @@ def test_heldout_columns_agree_with_an_independent_reflight(tmp_path, local):
     html = build_report(store, sid, trajectories=False)
     assert "<table id='heldout'>" in html and "Training and held-out values" in html
     assert "id='export-verdict'" in html and "<table id='convergence'>" in html
+    # the held-out map: each optimum's open marker sits at its held-out means, the star at the baseline's
+    names = [o["metric"] for o in PID["objectives"]]
+    assert f"alt='held-out map {names[0]} vs {names[1]}'" in html
+    from vtvl.study.design_map import design_map
+    from vtvl.study.report import heldout_map_figure
+    nd = store.pareto_points(sid)
+    fig = heldout_map_figure(names, design_map(store, sid), nd, None, names[0], names[1])
+    ax = fig.axes[0]
+    drawn = sorted((float(c.lines[0].get_xdata()[0]), float(c.lines[0].get_ydata()[0])) for c in ax.containers)
+    want = sorted((p["heldout"]["metrics"][names[0]]["heldout"], p["heldout"]["metrics"][names[1]]["heldout"])
+                  for p in nd)
+    assert np.allclose(drawn, want, rtol=1e-12, atol=0) and len(drawn) == len(nd)
+    from matplotlib.collections import PathCollection
+    star = [c for c in ax.collections if isinstance(c, PathCollection) and tuple(c.get_sizes()) == (160,)]
+    assert len(star) == 1 and tuple(star[0].get_offsets()[0]) == pytest.approx(
+        (base[names[0]].mean(), base[names[1]].mean()), rel=1e-12)
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("study_figure", REPO / "tools" / "study_figure.py")
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    png = tmp_path / "map.png"
+    assert tool.main(["--db", str(db), "--study", str(sid), "-o", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and not list(tmp_path.glob("*.tmp.png"))
+    assert tool.main(["--db", str(db), "--study", str(sid), "--x", "nope", "-o", str(tmp_path / "x.png")]) == 2
 
 
 def test_export_refused_for_a_design_not_better_on_heldout_seeds(tmp_path, local):

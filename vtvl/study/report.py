@@ -4,7 +4,8 @@ Sections: the summary (state, tasks, evaluations, hypervolume); the Pareto
 front in every pair of objectives (non-dominated points labelled by task,
 dominated and infeasible ones grey); the map of every design evaluated on all
 seeds (coloured by the first integer variable, its own non-dominated set
-ringed); the convergence history of every task
+ringed), and with it the task optima's training values joined to their
+held-out values (:func:`heldout_map_figure`); the convergence history of every task
 (scalarised objective per optimizer request, best feasible so far); the
 chosen designs' parameters and objectives (one table row per non-dominated
 point, ``id="point-<task_id>"``, and the point the study's select weights
@@ -119,6 +120,57 @@ def _design_map_figures(names: list[str], dmap: dict, color_by: Optional[str]) -
         fig.tight_layout()
         out.append((f"{names[i]} vs {names[j]}", _png(fig)))
     return out
+
+
+def heldout_map_figure(names: list[str], dmap: dict, front: list[dict], color_by: Optional[str],
+                       x: str, y: str, title: Optional[str] = None):
+    """The training design map in objectives (x, y) (every evaluated design, light; coloured by `color_by`)
+    with each task optimum's training value (filled) joined to its held-out value (open, 95 % interval
+    bars of the held-out mean in both objectives), and the baseline design's held-out value (star).
+    Returns the matplotlib figure (the report embeds it; `tools/study_figure.py` writes it as a PNG)."""
+    plt = _plt()
+    designs = dmap["designs"]
+    feasible = [d for d in designs if d["feasible"]]
+    levels = sorted({d["design"].get(color_by) for d in designs}, key=lambda v: (v is None, v)) if color_by else [None]
+    colour = {v: f"C{k % 10}" for k, v in enumerate(levels)}
+    fig, ax = plt.subplots(figsize=(7.2, 5.0))
+    for v in levels:
+        ds = [d for d in feasible if color_by is None or d["design"].get(color_by) == v]
+        ax.scatter([d["objectives"][x] for d in ds], [d["objectives"][y] for d in ds], s=9, c=colour[v], alpha=0.18,
+                   label=(f"{color_by} = {v}: training map" if color_by else "training map"), zorder=1)
+    z = 1.959963984540054
+    base = None
+    for p in front:
+        h = p.get("heldout")
+        if not h or x not in h["metrics"] or y not in h["metrics"]:
+            continue
+        hx, hy = h["metrics"][x], h["metrics"][y]
+        c = colour.get(p["design"].get(color_by) if color_by else None, "k")
+        tx, ty = p["objectives"][x], p["objectives"][y]
+        ax.plot([tx, hx["heldout"]], [ty, hy["heldout"]], "-", color=c, lw=0.8, alpha=0.8, zorder=3)
+        ax.scatter([tx], [ty], s=46, c=c, edgecolors="k", linewidths=0.7, zorder=4)
+        ax.errorbar([hx["heldout"]], [hy["heldout"]], xerr=[[z * hx["heldout_se"]], [z * hx["heldout_se"]]],
+                    yerr=[[z * hy["heldout_se"]], [z * hy["heldout_se"]]], fmt="o", mfc="white", mec=c, ecolor=c,
+                    ms=7, mew=1.4, elinewidth=1.0, capsize=2, zorder=5)
+        ax.annotate(f"{p['task_id']}", (hx["heldout"], hy["heldout"]), textcoords="offset points", xytext=(5, 4),
+                    fontsize=7, color=c)
+        base = base or (hx.get("baseline"), hy.get("baseline"), len(h["seeds"]))
+    handles = [plt.Line2D([], [], ls="", marker="o", mfc="0.5", mec="k", label="task optimum, training seeds"),
+               plt.Line2D([], [], ls="", marker="o", mfc="white", mec="0.3", mew=1.4,
+                          label="the same, held-out seeds (95 % interval)")]
+    if base and base[0] is not None and base[1] is not None:
+        ax.scatter([base[0]], [base[1]], marker="*", s=160, c="gold", edgecolors="k", linewidths=0.8, zorder=6)
+        handles.append(plt.Line2D([], [], ls="", marker="*", ms=12, mfc="gold", mec="k",
+                                  label=f"baseline design, held-out ({base[2]} seeds)"))
+    leg1 = ax.legend(fontsize=7, loc="upper right")
+    ax.add_artist(leg1)
+    ax.legend(handles=handles, fontsize=7, loc="lower right")
+    ax.set_xlabel(x)
+    ax.set_ylabel(y)
+    ax.grid(alpha=0.3)
+    ax.set_title(title or f"training design map and held-out values: {x} vs {y}", fontsize=10)
+    fig.tight_layout()
+    return fig
 
 
 def _convergence_figure(tasks: list[dict]) -> Optional[str]:
@@ -305,6 +357,11 @@ def build_report(store: Store, study_id: int, trajectories: bool = True) -> str:
         for title, src in _design_map_figures(names, dmap, ints[0] if ints else None):
             parts.append(f"<figure><img alt='design map {e(title)}' src='{src}'><figcaption>{e(title)}"
                          "</figcaption></figure>")
+        if any(p.get("heldout") for p in front):
+            x, y = names[0], names[1]
+            src = _png(heldout_map_figure(names, dmap, front, ints[0] if ints else None, x, y))
+            parts.append(f"<figure><img alt='held-out map {e(x)} vs {e(y)}' src='{src}'><figcaption>the task optima "
+                         f"on the training seeds and on the held-out seeds: {e(x)} vs {e(y)}</figcaption></figure>")
     elif not dmap["designs"]:
         parts.append("<p class='note'>No design evaluated on every seed yet.</p>")
     else:
