@@ -162,6 +162,18 @@ def test_export_refused_for_a_design_not_better_on_heldout_seeds(tmp_path, local
     assert prov["heldout"]["metrics"]["f"]["delta"] == pytest.approx(r["delta"], rel=1e-12)
     assert prov["convergence_verdict"].startswith(("converged", "not converged"))
     assert "REFUSED" in doc["notes"]
+    # --keep-baseline: the base files' controller, unmodified but for its notes, the refused optimum named
+    kept = tmp_path / "kept.json"
+    assert main(["study", "export", str(sid), "--db", str(db), "--controller", str(kept), "--keep-baseline"]) == 0
+    doc = json.loads(kept.read_text())
+    prov = json.loads(doc["provenance_note"])
+    assert prov["baseline_kept"] is True and prov["forced"] is False and prov["export_verdict"]["export"] is False
+    assert prov["design"] == p["design"] and prov["written_design"] == {"s": pytest.approx(1.0)}
+    base = json.loads(default_path("controller").read_text())
+    strip = lambda d: {k: v for k, v in d.items() if k not in ("name", "notes", "provenance_note")}  # noqa: E731
+    assert strip(doc) == strip(base) and "BASELINE" in doc["notes"]
+    assert main(["study", "export", str(sid), "--db", str(db), "--controller", str(kept), "--keep-baseline",
+                 "--force"]) == 2
 
 
 def test_export_allowed_for_a_design_better_on_heldout_seeds(tmp_path, local):

@@ -2,7 +2,7 @@
 
     vtvl study run STUDY.json --db FILE [--dask ADDR] [--workers N] [--task ID] [--force-export]
     vtvl study pareto --db FILE STUDY_ID [--csv F | --parquet F] [--all]
-    vtvl study export --db FILE STUDY_ID [--controller F] [--vehicle F] [--force]
+    vtvl study export --db FILE STUDY_ID [--controller F] [--vehicle F] [--force | --keep-baseline]
 
 `run` prints the cost model before it starts (vtvl.study.cost) and the time
 left while it runs; `run` and `pareto` print every point's training and
@@ -202,8 +202,10 @@ def cmd_export(args) -> int:
     from vtvl.study.export import export_design
     from vtvl.study.store import Store
     from vtvl.study.export import _finite
-    out = export_design(Store(args.db), args.study_id, args.controller, args.vehicle, force=args.force)
+    out = export_design(Store(args.db), args.study_id, args.controller, args.vehicle, force=args.force,
+                        keep_baseline=args.keep_baseline)
     print(json.dumps(_finite({"task_id": out["point"]["task_id"], "design": out["point"]["design"],
+                              "baseline_kept": out["provenance"]["baseline_kept"],
                               "objectives": out["point"]["objectives"], "written": out["written"],
                               "verdict": {k: out["verdict"][k] for k in ("export", "reason", "better", "worse")},
                               "forced": out["provenance"]["forced"]}), indent=2))
@@ -264,6 +266,9 @@ def register(subparsers) -> argparse.ArgumentParser:
     exp.add_argument("--force", action="store_true",
                      help="write the design even if it is not significantly better on the held-out seeds "
                           "(the file's provenance records the verdict)")
+    exp.add_argument("--keep-baseline", action="store_true",
+                     help="when the held-out rule refuses the design, write the baseline design (the study's base "
+                          "files) instead, the refused optimum and the verdict in its provenance")
     exp.set_defaults(func=cmd_export)
 
     stat = sub.add_parser("status", help="the studies of a store, or of a service (--url)")

@@ -4,7 +4,11 @@ The export rule (:func:`vtvl.study.heldout.export_verdict`): the selected
 design is written only if it is significantly better than the baseline
 design on at least one objective on the held-out seeds (Holm over every
 non-dominated design and objective) and significantly worse on none;
-otherwise :class:`ExportRefused`, unless ``force``. The written file's
+otherwise :class:`ExportRefused`, unless ``force`` (write the refused design
+anyway) or ``keep_baseline`` (write the baseline design - the study's base
+files - in its place: what a scenario that flies the export should fly when
+the study found nothing better; the provenance names the refused optimum and
+the verdict, and ``"baseline_kept": true``). The written file's
 ``notes`` say what the design is worth, in words, and its ``provenance_note``
 holds the figures as JSON: the training and held-out objectives, the paired
 differences and their intervals, the verdict (and whether it was forced),
@@ -75,9 +79,12 @@ def provenance(rs, study_id: int, point: dict, verdict: dict, forced: bool) -> d
 
 
 def export_design(store: Store, study_id: int, controller_file=None, vehicle_file=None,
-                  weights: Optional[list[float]] = None, force: bool = False) -> dict:
+                  weights: Optional[list[float]] = None, force: bool = False, keep_baseline: bool = False) -> dict:
     """Write the selected design's full controller (and/or vehicle) file, validated by the core, if the
-    export rule lets it (module docstring); ExportRefused otherwise, unless `force`."""
+    export rule lets it (module docstring); ExportRefused otherwise, unless `force` (the design anyway)
+    or `keep_baseline` (the baseline design instead, its provenance saying why)."""
+    if force and keep_baseline:
+        raise InputError("export: --force and --keep-baseline exclude each other")
     import vtvl
     from vtvl.study.convergence import verdict as conv_verdict
     from vtvl.study.heldout import export_verdict
@@ -85,22 +92,34 @@ def export_design(store: Store, study_id: int, controller_file=None, vehicle_fil
     rs = load_study(study["spec"])
     point = select_point(store, study_id, weights)
     verdict = export_verdict(store.pareto_points(study_id), point["task_id"])
-    if not verdict["export"] and not force:
+    if not verdict["export"] and not force and not keep_baseline:
         raise ExportRefused(f"study {study_id}: task {point['task_id']}'s design is not exported: {verdict['reason']}"
-                            " (give --force to write it anyway; its provenance then records the verdict)", verdict)
-    docs = rs.design_documents(point["design"])
+                            " (give --force to write it anyway, or --keep-baseline to write the baseline design in "
+                            "its place; the provenance then records the verdict)", verdict)
+    baseline = keep_baseline and not verdict["export"]
+    docs = rs.base_documents() if baseline else rs.design_documents(point["design"])
     written = {}
     prov = provenance(rs, study_id, point, verdict, force and not verdict["export"])
-    note = (f"written by the design study {rs.name!r} (store study {study_id}, task {point['task_id']}): "
-            + ", ".join(f"{k} = {v:.6g}" for k, v in point["design"].items())
-            + "; training objectives: " + ", ".join(f"{k} = {v:.6g}" for k, v in point["objectives"].items())
-            + "; " + _heldout_words(point)
-            + f"; export verdict: {'exported' if verdict['export'] else 'REFUSED, written with --force'}: "
-            + verdict["reason"] + f"; optimizer: {conv_verdict(point.get('convergence'))}")
+    prov["baseline_kept"] = baseline
+    if baseline:
+        prov["written_design"] = rs.baseline_values()
+        note = (f"the BASELINE design, kept by the design study {rs.name!r} (store study {study_id}): its selected "
+                f"optimum (task {point['task_id']}: "
+                + ", ".join(f"{k} = {v:.6g}" for k, v in point["design"].items())
+                + ") was refused by the held-out export rule: " + verdict["reason"] + "; " + _heldout_words(point)
+                + f"; optimizer: {conv_verdict(point.get('convergence'))}; written: the base files' values "
+                + ", ".join(f"{k} = {v:.6g}" for k, v in rs.baseline_values().items()))
+    else:
+        note = (f"written by the design study {rs.name!r} (store study {study_id}, task {point['task_id']}): "
+                + ", ".join(f"{k} = {v:.6g}" for k, v in point["design"].items())
+                + "; training objectives: " + ", ".join(f"{k} = {v:.6g}" for k, v in point["objectives"].items())
+                + "; " + _heldout_words(point)
+                + f"; export verdict: {'exported' if verdict['export'] else 'REFUSED, written with --force'}: "
+                + verdict["reason"] + f"; optimizer: {conv_verdict(point.get('convergence'))}")
     prov_text = canonical_json(_finite(prov))
     if controller_file:
         ctrl = docs["controller"]
-        ctrl["name"] = f"{rs.name}-tuned"
+        ctrl["name"] = f"{rs.name}-baseline-kept" if baseline else f"{rs.name}-tuned"
         ctrl["notes"] = note
         ctrl["provenance_note"] = prov_text
         vtvl.load_controller(ctrl)
