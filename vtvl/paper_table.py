@@ -233,6 +233,14 @@ def _mode_line(table: dict) -> str:
     return line + (f" ({mode['note']})" if mode.get("note") else "") + "."
 
 
+def _seeds_line(table: dict) -> str:
+    seeds = table["seeds"]
+    span = f"{seeds[0]}-{seeds[-1]}" if seeds == list(range(seeds[0], seeds[-1] + 1)) else ", ".join(map(str, seeds))
+    held = (" (held out from the weight-tuning studies, which train on seeds 0-9)"
+            if seeds and min(seeds) >= FIRST_SEED else "")
+    return f"Seeds: {span}{held}, common to every scenario."
+
+
 def _interval_line(n: int, metrics) -> str:
     if n < MIN_SEEDS_FOR_INTERVAL:
         return f"Intervals: {TOO_FEW_SEEDS} ({n} seeds, at least {MIN_SEEDS_FOR_INTERVAL} needed)."
@@ -290,7 +298,8 @@ def markdown(table: dict) -> str:
         for m in METRICS:
             cells += [_cell(r, m), f"{p[m]:.3f}" if m in p else "-"]
         lines.append(f"| {r['scenario']} | {r['stable_runs']}/{r['runs']} | " + " | ".join(cells) + " |")
-    lines += ["", _interval_line(n, METRICS)] + ([_mode_line(table)] if table.get("landing_mode") else [])
+    lines += ["", _seeds_line(table), _interval_line(n, METRICS)] + (
+        [_mode_line(table)] if table.get("landing_mode") else [])
     lines += _comparison_lines(table, METRICS, HEADERS, paper_column=True)
     return "\n".join(lines) + "\n"
 
@@ -309,7 +318,8 @@ def flight_test_markdown(table: dict) -> str:
         lines.append(f"| {r['scenario']} | {r['stable_runs']}/{r['runs']} | {tipped} | "
                      + " | ".join(_cell(r, m, ".4f" if m.endswith("_kg") else ".3f")
                                   for m in FLIGHT_TEST_METRICS) + " |")
-    lines += ["", _interval_line(n, FLIGHT_TEST_METRICS)] + ([_mode_line(table)] if table.get("landing_mode") else [])
+    lines += ["", _seeds_line(table), _interval_line(n, FLIGHT_TEST_METRICS)] + (
+        [_mode_line(table)] if table.get("landing_mode") else [])
     if not any(m in r for r in table["rows"] for m in FLIGHT_TEST_METRICS):
         lines.append("No flight reports the touchdown metrics (a core before the mission manager): '-' throughout.")
     headers = [FLIGHT_TEST_HEADERS[FLIGHT_TEST_METRICS.index(m)] for m in FLIGHT_TEST_PAIRED]

@@ -230,6 +230,7 @@ def test_default_labels_and_seeds_table4_leaves_the_flight_test_tuned_labels_to_
     # the shipped scenario file's labels, Table 4's order first; III-ft / IV-ft are the flight-test table's
     assert flown4[:6] == ["I", "II", "II-naive", "III", "IV", "pid"] and "III-ft" not in flown4
     assert t4["seeds"] == [100, 101]
+    assert "Seeds: 100-101 (held out from the weight-tuning studies" in paper_table.markdown(t4)
     calls.clear()
     ft = paper_table.run_flight_test_table(seeds=2, first_seed=100)
     flown = [label for label, _ in calls]
