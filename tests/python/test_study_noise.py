@@ -100,6 +100,16 @@ def test_step_from_roughness_slsqp_reaches_the_optimum_and_the_fixed_step_does_n
     assert _distance(res_fixed[-2]) > 0.02
     assert all(d["fixed"] and d["h_used"] == 1e-6 for d in res_fixed[-2]["noise"])
 
+    # the fixed step studies had by default before the rule (fd_step 1e-2): its truncation error
+    # (h |f''| / 2 = 1 in the gradient) keeps it 0.004-0.007 from z* at every A - inside 0.02, but at
+    # A = 1e-6 and 1e-4 at least twice as far as the rule's step, and never converged by vtvl's test
+    old = copy.deepcopy(ROUGH)
+    old["optimizer"]["fd_step"] = 1e-2
+    res_old = _results(tmp_path, old, "old-default", local)
+    for e in (-6, -4):
+        assert _distance(res_old[e]) > 2 * _distance(res[e]), (e, res_old[e]["z"], res[e]["z"])
+    assert not any(r["convergence"]["converged"] for r in res_old.values())
+
 
 def test_a_budget_starved_task_is_not_converged(tmp_path, local):
     doc = rosenbrock(validation_seeds=[5, 6], constraints=[])
