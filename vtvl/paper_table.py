@@ -23,7 +23,7 @@ landing mode (touchdown detected from the sensors, engines cut) and gives
 the touchdown metrics (FLIGHT_TEST_METRICS) with the same interval rules
 (`vtvl.stats`), the number of tipped flights, and the paired differences of
 the touchdown error, the fuel to touchdown and the fuel over the hover burn
-(FLIGHT_TEST_PAIRS: II-I, III-II, and the flight-test-tuned III-ft and IV-ft,
+(the rest error too; FLIGHT_TEST_PAIRS: II-I, III-II, and the flight-test-tuned III-ft and IV-ft,
 labels Table 4 leaves out, against II and I).
 
 A core that does not know the `landing_mode` option yet flies its default;
@@ -64,7 +64,7 @@ FLIGHT_TEST_METRICS = ("touchdown_error_xy_m", "touchdown_v_down_m_s", "detectio
 FLIGHT_TEST_HEADERS = ("touchdown error xy [m]", "touchdown v_down [m/s]", "detection delay [s]",
                        "fuel to touchdown [kg]", "fuel over hover [kg]", "rest error xy [m]")
 FLIGHT_TEST_PAIRS = (("II", "I"), ("III", "II"), ("III-ft", "II"), ("IV-ft", "II"), ("IV-ft", "I"))
-FLIGHT_TEST_PAIRED = ("touchdown_error_xy_m", "fuel_to_touchdown_kg", "fuel_excess_over_hover_kg")
+FLIGHT_TEST_PAIRED = ("touchdown_error_xy_m", "rest_error_xy_m", "fuel_to_touchdown_kg", "fuel_excess_over_hover_kg")
 
 
 def paired_change(x: list[float], base: list[float]) -> dict:
