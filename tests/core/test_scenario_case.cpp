@@ -43,6 +43,8 @@ TEST(ScenarioCase, ShippedCasesResolveAsTheFileSays) {
   EXPECT_EQ(controller_for_case(c, naive).ekf.process_model_includes, c.ekf.process_model_includes);
 
   EXPECT_EQ(resolve_scenario_case(s, "III").controller_file, "../tuned/paper-weights.controller.json");
+  EXPECT_EQ(resolve_scenario_case(s, "III-ft").controller_file, "../tuned/paper-weights.flight-test.controller.json");
+  EXPECT_EQ(resolve_scenario_case(s, "IV-ft").controller_file, "../tuned/paper-weights.flight-test.controller.json");
   EXPECT_EQ(resolve_scenario_case(s, "pid").controller, "pid");
 
   ClosedLoopConfig cfg;
@@ -58,7 +60,7 @@ TEST(ScenarioCase, UnknownLabelNamesTheLabelsThereAre) {
     FAIL() << "no error";
   } catch (const InputError& e) {
     EXPECT_EQ(e.key_path(), "scenarios");
-    EXPECT_NE(std::string(e.what()).find("no scenario named 'V' (have I, II, II-naive, III, IV, pid)"),
+    EXPECT_NE(std::string(e.what()).find("no scenario named 'V' (have I, II, II-naive, III, III-ft, IV, IV-ft, pid)"),
               std::string::npos) << e.what();
   }
 }
