@@ -133,7 +133,8 @@ def heldout_map_figure(names: list[str], dmap: dict, front: list[dict], color_by
     feasible = [d for d in designs if d["feasible"]]
     levels = sorted({d["design"].get(color_by) for d in designs}, key=lambda v: (v is None, v)) if color_by else [None]
     colour = {v: f"C{k % 10}" for k, v in enumerate(levels)}
-    fig, ax = plt.subplots(figsize=(7.2, 5.0))
+    fig, ax = plt.subplots(figsize=(9.0, 5.0))
+    shown_x, shown_y = [], []  # what the axes must frame: the bulk of the map, every optimum and interval
     for v in levels:
         ds = [d for d in feasible if color_by is None or d["design"].get(color_by) == v]
         ax.scatter([d["objectives"][x] for d in ds], [d["objectives"][y] for d in ds], s=9, c=colour[v], alpha=0.18,
@@ -154,6 +155,8 @@ def heldout_map_figure(names: list[str], dmap: dict, front: list[dict], color_by
                     ms=7, mew=1.4, elinewidth=1.0, capsize=2, zorder=5)
         ax.annotate(f"{p['task_id']}", (hx["heldout"], hy["heldout"]), textcoords="offset points", xytext=(5, 4),
                     fontsize=7, color=c)
+        shown_x += [tx, hx["heldout"] - z * hx["heldout_se"], hx["heldout"] + z * hx["heldout_se"]]
+        shown_y += [ty, hy["heldout"] - z * hy["heldout_se"], hy["heldout"] + z * hy["heldout_se"]]
         base = base or (hx.get("baseline"), hy.get("baseline"), len(h["seeds"]))
     handles = [plt.Line2D([], [], ls="", marker="o", mfc="0.5", mec="k", label="task optimum, training seeds"),
                plt.Line2D([], [], ls="", marker="o", mfc="white", mec="0.3", mew=1.4,
@@ -162,9 +165,21 @@ def heldout_map_figure(names: list[str], dmap: dict, front: list[dict], color_by
         ax.scatter([base[0]], [base[1]], marker="*", s=160, c="gold", edgecolors="k", linewidths=0.8, zorder=6)
         handles.append(plt.Line2D([], [], ls="", marker="*", ms=12, mfc="gold", mec="k",
                                   label=f"baseline design, held-out ({base[2]} seeds)"))
-    leg1 = ax.legend(fontsize=7, loc="upper right")
+        shown_x.append(base[0])
+        shown_y.append(base[1])
+    # frame the map's bulk (2nd to 98th percentile: a crashed design far out would squash the rest)
+    for vals, shown, setter in ((x, shown_x, ax.set_xlim), (y, shown_y, ax.set_ylim)):
+        bulk = sorted(d["objectives"][vals] for d in feasible if math.isfinite(d["objectives"][vals]))
+        if bulk:
+            shown = shown + [bulk[int(0.02 * (len(bulk) - 1))], bulk[int(0.98 * (len(bulk) - 1))]]
+        shown = [s for s in shown if s is not None and math.isfinite(s)]
+        if shown:
+            lo, hi = min(shown), max(shown)
+            pad = 0.06 * (hi - lo) if hi > lo else 0.05 * (abs(hi) or 1.0)
+            setter(lo - pad, hi + pad)
+    leg1 = ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.add_artist(leg1)
-    ax.legend(handles=handles, fontsize=7, loc="lower right")
+    ax.legend(handles=handles, fontsize=7, loc="lower left", bbox_to_anchor=(1.01, 0.0))
     ax.set_xlabel(x)
     ax.set_ylabel(y)
     ax.grid(alpha=0.3)
