@@ -86,4 +86,7 @@ document.getElementById("token-form").addEventListener("submit", (ev) => {
 });
 document.getElementById("forget-token").addEventListener("click", () => { setToken(null); me = null; route(); });
 window.addEventListener("hashchange", route);
+// leaving the page ends its event stream: a stream left open would hold one of the browser's six
+// connections to the service until the service noticed, and six reloads would stall the seventh
+window.addEventListener("pagehide", () => { if (live) { live.abort(); live = null; } });
 route();
