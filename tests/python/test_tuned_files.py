@@ -49,3 +49,20 @@ def test_a_tuned_file_is_what_its_study_result_says(study, file):
         assert weights["slack"] == pytest.approx(prov["design"]["w_slack"], rel=1e-12)
     else:  # refused on the held-out seeds: the initial weights kept, the refused optimum named
         assert prov["baseline_kept"] is True and weights == initial and "BASELINE" in doc["notes"]
+
+
+def test_the_codesign_files_are_the_study_results_verdict():
+    summary = json.loads((RESULTS / "codesign" / "summary.json").read_text())
+    vdoc, vprov = _prov(TUNED / "codesign.vehicle.json")
+    cdoc, cprov = _prov(TUNED / "codesign.controller.json")
+    assert vprov == cprov and vprov["study"] == summary["study"] == "codesign"
+    assert vprov["export_verdict"]["export"] == summary["export_verdict"]["export"]
+    assert vprov["task_id"] == summary["selected_task"]
+    design = vprov["written_design"] if vprov["baseline_kept"] else vprov["design"]
+    assert vdoc["engines"]["count"] == design["engines"]
+    assert vdoc["fuel"]["initial_kg"] == pytest.approx(design["fuel_kg"], rel=1e-12)
+    assert cdoc["nmpc"]["weights"]["output"]["position"][0] == pytest.approx(design["w_position_xy"], rel=1e-12)
+    # the vehicle and controller the core accepts
+    import vtvl
+    vtvl.load_vehicle(str(TUNED / "codesign.vehicle.json"))
+    vtvl.load_controller(str(TUNED / "codesign.controller.json"))
