@@ -124,8 +124,17 @@ def test_submit_follow_sse_download_csv_and_report(cluster, tmp_path):
         # lcm-logger is a subscriber of its own: it may still be writing the last messages when the SSE stream
         # ends, so stop it only once every relayed event is in its file (a hang guard, not a measurement)
         relayed_ids = {e["id"] for e in events if isinstance(e["data"], dict) and e["data"].get("published_utime")}
+        # lcm-logger flushes its file only when it writes a message after its flush interval: the study's
+        # last event stays in its buffer while the channel is quiet. A message on a channel of its own (not
+        # the study's; the service's relay counts it as foreign) makes it write the earlier ones out.
+        import lcm
+        nudge = lcm.LCM(LCM_URL)
+
+        def written() -> bool:
+            nudge.publish("VTVL_STUDY_FLUSH", b"")
+            return relayed_ids <= _logged_ids(log, sid)
         try:
-            wait_for(lambda: relayed_ids <= _logged_ids(log, sid), timeout_s=30,
+            wait_for(written, timeout_s=30, every_s=0.2,
                      what="lcm-logger to write every event the SSE stream relayed")
         except AssertionError:
             missing = sorted(relayed_ids - _logged_ids(log, sid))
