@@ -3,7 +3,7 @@
 The data lives in the repository's ``schemas/`` and ``jobs/`` (DESIGN.md's
 layout). A wheel ships a copy inside the package, under ``vtvl/_data/`` with
 the same relative layout (``_data/schemas/json``, ``_data/schemas/sql``,
-``_data/jobs/paper``, ``_data/jobs/studies``; CMake installs them, see
+``_data/jobs/paper``, ``_data/jobs/studies``, ``_data/jobs/tuned``; CMake installs them, see
 core/python/CMakeLists.txt), found through :mod:`importlib.resources`.
 
 An editable install (``make setup``) installs no copy: the package runs from
@@ -31,6 +31,7 @@ LAYOUT = {
     "migrations": "schemas/sql",
     "paper": "jobs/paper",
     "studies": "jobs/studies",
+    "tuned": "jobs/tuned",  # the design studies' exports, which scenarios III, IV, III-ft and IV-ft fly
 }
 
 PACKAGE_DATA = "_data"  # the data root's name inside an installed package
