@@ -18,19 +18,8 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
-
-
-def _finite(x):
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if isinstance(x, dict):
-        return {k: _finite(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_finite(v) for v in x]
-    return x
 
 
 def summary(store, sid: int) -> dict:
@@ -79,6 +68,7 @@ def main(argv=None) -> int:
     p.add_argument("--figure", default=None, help="X,Y: the objectives of heldout-map.png")
     a = p.parse_args(argv)
     import pandas as pd
+    from vtvl.study.model import json_safe
     from vtvl.study.store import Store
     from vtvl.study.tables import design_map_frame, pareto_frame
     if not Path(a.db).exists():
@@ -88,7 +78,7 @@ def main(argv=None) -> int:
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     s = summary(store, a.study)
-    _write(out / "summary.json", json.dumps(_finite(s), indent=1, sort_keys=True) + "\n")
+    _write(out / "summary.json", json.dumps(json_safe(s), indent=1, sort_keys=True) + "\n")
     _write(out / "pareto.csv", pareto_frame(store, a.study, all_points=True).to_csv(index=False))
     _write(out / "designs.csv", design_map_frame(store, a.study).to_csv(index=False))
     rows = [{"task_id": t["task_id"], "task_key": t["task_key"], **{k: e.get(k) for k in ("request", "scalar", "feasible")}}

@@ -6,23 +6,16 @@ them tagged, for an exact round trip.
 """
 from __future__ import annotations
 
-import math
 from typing import Any, Literal, Optional
 
 from pydantic import BaseModel, Field
 
+from vtvl.study.model import json_safe
+
 State = Literal["pending", "running", "complete", "failed", "cancelled"]
 
 
-def finite(x: Any) -> Any:
-    """JSON-safe: non-finite floats become None, recursively (responses never carry NaN)."""
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if isinstance(x, dict):
-        return {str(k): finite(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [finite(v) for v in x]
-    return x
+finite = json_safe  # responses never carry NaN (the studies' one JSON-safe rule)
 
 
 class TaskCounts(BaseModel):

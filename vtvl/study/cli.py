@@ -201,10 +201,10 @@ def cmd_pareto(args) -> int:
 def cmd_export(args) -> int:
     from vtvl.study.export import export_design
     from vtvl.study.store import Store
-    from vtvl.study.export import _finite
+    from vtvl.study.model import json_safe
     out = export_design(Store(args.db), args.study_id, args.controller, args.vehicle, force=args.force,
                         keep_baseline=args.keep_baseline)
-    print(json.dumps(_finite({"task_id": out["point"]["task_id"], "design": out["point"]["design"],
+    print(json.dumps(json_safe({"task_id": out["point"]["task_id"], "design": out["point"]["design"],
                               "baseline_kept": out["provenance"]["baseline_kept"],
                               "objectives": out["point"]["objectives"], "written": out["written"],
                               "verdict": {k: out["verdict"][k] for k in ("export", "reason", "better", "worse")},

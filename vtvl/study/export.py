@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Optional
 
 from vtvl._core import InputError
-from vtvl.study.model import canonical_json, load_study
+from vtvl.study.model import canonical_json, json_safe, load_study
 from vtvl.study.store import Store
 
 
@@ -116,7 +116,7 @@ def export_design(store: Store, study_id: int, controller_file=None, vehicle_fil
                 + "; " + _heldout_words(point)
                 + f"; export verdict: {'exported' if verdict['export'] else 'REFUSED, written with --force'}: "
                 + verdict["reason"] + f"; optimizer: {conv_verdict(point.get('convergence'))}")
-    prov_text = canonical_json(_finite(prov))
+    prov_text = canonical_json(json_safe(prov))
     if controller_file:
         ctrl = docs["controller"]
         ctrl["name"] = f"{rs.name}-baseline-kept" if baseline else f"{rs.name}-tuned"
@@ -133,12 +133,3 @@ def export_design(store: Store, study_id: int, controller_file=None, vehicle_fil
     return {"point": point, "written": written, "verdict": verdict, "provenance": prov}
 
 
-def _finite(x):
-    """JSON-safe: non-finite floats as None."""
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if isinstance(x, dict):
-        return {str(k): _finite(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_finite(v) for v in x]
-    return x

@@ -350,6 +350,18 @@ def canonical_json(obj: Any) -> str:
     return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)
 
 
+def json_safe(x: Any) -> Any:
+    """JSON-safe: non-finite floats become None, recursively, keys strings (exports, responses, results
+    never carry NaN)."""
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {str(k): json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [json_safe(v) for v in x]
+    return x
+
+
 class ResolvedStudy:
     """A validated study with its base documents read (see :func:`load_study`)."""
 
