@@ -140,3 +140,39 @@ def test_the_lease_of_a_dead_local_process_is_reset_by_the_store_with_its_event(
         summary = run_study(store, sid, ex)
     assert summary["tasks"]["complete"] == 2 and summary["run"]["computed"] > 0
     assert store.get_task(t_dead["task_id"])["attempts"] == 2
+
+
+def test_a_late_stop_from_a_finished_task_does_not_reach_the_next_task_on_the_same_executor(tmp_path):
+    """A worker runs its tasks one after another on one executor. The heartbeat thread of a finished task
+    may still be in its watch() - under load it is - and see the completed task as "lease lost": its stop
+    must not reach the next task's evaluations, which would come back lost, be taken for failed designs and
+    send the next task's optimizer elsewhere, silently (a CI run of test_concurrency.py found this)."""
+    db = tmp_path / "late.db"
+    store = Store(db)
+    sid, _ = create_study(store, two_task_doc())
+    guards, late = [], []
+
+    def on_progress(ev):
+        if runner.guard is not None and runner.guard not in guards:
+            guards.append(runner.guard)
+        # inside the second task's first batch: the first task's heartbeat, late, asks its guard to stop
+        if ev["event"] == "evaluation" and len(guards) == 2 and not late:
+            late.append(guards[0])
+            guards[0].request_stop("lease lost")
+
+    with InlineExecutor() as ex:
+        runner = TaskRunner(store, ex, "w", heartbeat_s=3600, watch_s=3600)
+        outs = [runner.run(runner.claim(study_id=sid), on_progress) for _ in range(2)]
+    assert late and [o.state for o in outs] == ["complete", "complete"]
+    second = outs[1].result
+    assert second["constraints"]["evaluations_ok"]["value"] == second["constraints"]["evaluations_ok"]["of"]
+    # the same study in a store of its own, nobody stopping anything: the same path, the same evaluations
+    ref = Store(tmp_path / "ref.db")
+    rsid, _ = create_study(ref, two_task_doc())
+    with InlineExecutor() as ex:
+        run_study(ref, rsid, ex, owner="ref")
+    by_key = {t["task_key"]: t["result"] for t in ref.tasks(rsid)}
+    for out in outs:
+        r = by_key[out.result["task_key"]]
+        assert out.result["history"] == r["history"] and out.result["z"] == r["z"]
+    assert store.count_evaluations(sid) == ref.count_evaluations(rsid)

@@ -52,7 +52,12 @@ class StopTask(BaseException):
 class GuardedExecutor:
     """An executor that asks ``check()`` before a batch, while it is planned and after every evaluation,
     and stops when told; :meth:`request_stop` (any thread) also stops the evaluations under way.
-    Every job carries the time limit per evaluation (``time_limit_s``) if there is one."""
+    Every job carries the time limit per evaluation (``time_limit_s``) if there is one.
+
+    The inner executor outlives the guard (a worker's next task runs on it), so once its task is over the
+    guard is :meth:`retire`-d: a stop asked after that (a heartbeat thread's late check sees the finished
+    task as "lease lost") must not reach the next task's evaluations, which would come back lost and be
+    taken for failed designs."""
 
     def __init__(self, inner, check, time_limit_s: Optional[float] = None):
         self.inner, self.check = inner, check
@@ -60,6 +65,14 @@ class GuardedExecutor:
         self.time_limit_s = time_limit_s
         self.stopped: Optional[str] = None
         self.cut_short: Optional[str] = None  # the error of an evaluation the stop ended under way
+        self._lock = threading.Lock()
+        self._retired = False
+
+    def retire(self) -> None:
+        """The task is over: from now on :meth:`request_stop` leaves the inner executor alone. Returns after
+        any stop under way on another thread has reached the inner executor (before its next run)."""
+        with self._lock:
+            self._retired = True
 
     def _stop(self, reason: str):
         self.stopped = reason
@@ -67,11 +80,14 @@ class GuardedExecutor:
 
     def request_stop(self, reason: str) -> None:
         """Stop now: the running flights at their next controller step, the queued jobs at once."""
-        if self.stopped is None:
-            self.stopped = reason
-        stop = getattr(self.inner, "stop", None)
-        if stop is not None:
-            stop()
+        with self._lock:
+            if self._retired:
+                return
+            if self.stopped is None:
+                self.stopped = reason
+            stop = getattr(self.inner, "stop", None)
+            if stop is not None:
+                stop()
 
     def check_planning(self) -> None:
         """Asked by the task problem while it builds a batch (a large one takes a while)."""
@@ -274,7 +290,9 @@ class TaskRunner:
                       "convergence": r.get("convergence"), "heldout": r.get("heldout")})
         finally:
             beat.stop.set()
+            guard.retire()  # a late watch() on the heartbeat thread cannot stop the next task's evaluations
             self.guard = None
+            beat.join(timeout=self.lease_s)  # its store connection closed; it ends at its next wait
         if not out.done and emit is not None:
             emit({"event": "task_stopped", "study_id": sid, "task_id": tid, "task_key": task["task_key"],
                   "state": out.state, "reason": out.reason})
