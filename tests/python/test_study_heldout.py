@@ -109,6 +109,16 @@ def test_heldout_columns_agree_with_an_independent_reflight(tmp_path, local):
     html = build_report(store, sid, trajectories=False)
     assert "<table id='heldout'>" in html and "Training and held-out values" in html
     assert "id='export-verdict'" in html and "<table id='convergence'>" in html
+    # one row per (optimum, objective), each saying where its 95 % interval of design - baseline lies
+    import re
+    table = html[html.index("<table id='heldout'>"):]
+    table = table[:table.index("</table>")]
+    words = re.findall(r"<td data-delta='([^']+)'>[^<]*</td><td>[^<]*</td><td class='k'>([^<]*)</td>", table)
+    want = []
+    for p in store.pareto_points(sid):
+        for m, r in p["heldout"]["metrics"].items():
+            want.append((m, "lower" if r["delta_hi"] < 0 else "higher" if r["delta_lo"] > 0 else "no clear difference"))
+    assert sorted(words) == sorted(want) and len(want) >= 2
     # the held-out map: each optimum's open marker sits at its held-out means, the star at the baseline's
     names = [o["metric"] for o in PID["objectives"]]
     assert f"alt='held-out map {names[0]} vs {names[1]}'" in html

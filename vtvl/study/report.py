@@ -46,12 +46,20 @@ def _plt():
     return plt
 
 
-def _fmt(x) -> str:
+def _fmt(x, digits: int = 6) -> str:
+    """A number to `digits` significant digits (a table's figure), anything else escaped."""
     if isinstance(x, bool):
         return str(x)
     if isinstance(x, (int, float)):
-        return "nan" if isinstance(x, float) and not math.isfinite(x) else f"{x:.6g}"
-    return html.escape(str(x))
+        return "nan" if isinstance(x, float) and not math.isfinite(x) else f"{x:.{digits}g}"
+    return "" if x is None else html.escape(str(x))
+
+
+def _pct(x) -> str:
+    """A percentage to one decimal, signed (a change against the baseline)."""
+    if isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x):
+        return f"{x:+.1f} %"
+    return "nan" if isinstance(x, float) else ""
 
 
 def _pareto_figures(names: list[str], all_points: list[dict]) -> list[tuple[str, str]]:
@@ -253,23 +261,34 @@ def _heldout_section(store: Store, study_id: int, front: list[dict], names: list
                + e(", ".join(f"{k} = {_fmt(v)}" for k, v in h0["baseline_design"].items()))
                + f") flown on {len(h0['seeds'])} validation seeds the optimizer never saw ({h0['seeds'][0]} .. "
                f"{h0['seeds'][-1]}); delta = design - baseline per seed, mean and 95 % Student-t interval.</p>")
-    out.append("<table id='heldout'><thead><tr><th>task</th>" + "".join(
-        f"<th>train {e(m)}</th><th>held-out {e(m)}</th><th>delta {e(m)} [95 %]</th><th>in % of baseline</th>"
-        for m in names) + "<th>stable (held out)</th><th>P(stable) &ge; (95 %)</th></tr></thead><tbody>")
+    # one row per task and objective (a long table: as narrow with five objectives as with two)
+    out.append("<div class='wide'><table id='heldout'><thead><tr><th>task</th><th>objective</th><th>train</th>"
+               "<th>held out</th><th>baseline (held out)</th><th>delta [95 %]</th><th>in % of baseline [95 %]</th>"
+               "<th>held out vs baseline</th><th>stable (held out)</th><th>P(stable) &ge; (95 %)</th>"
+               "</tr></thead><tbody>")
     for p in with_h:
         h = p["heldout"]
-        cells = []
-        for m in names:
-            r = h["metrics"].get(m, {})
-            cells.append(f"<td data-train='{e(m)}'>{_fmt(r.get('train'))}</td>"
-                         f"<td data-heldout='{e(m)}'>{_fmt(r.get('heldout'))}</td>"
-                         f"<td data-delta='{e(m)}'>{_fmt(r.get('delta'))} [{_fmt(r.get('delta_lo'))}, "
-                         f"{_fmt(r.get('delta_hi'))}]</td><td>{_fmt(r.get('rel_pct'))} % "
-                         f"[{_fmt(r.get('rel_lo_pct'))}, {_fmt(r.get('rel_hi_pct'))}]</td>")
         st = h["stable"]
-        out.append(f"<tr data-heldout-task='{p['task_id']}'><td>task {p['task_id']}</td>" + "".join(cells)
-                   + f"<td>{st['design']} of {st['of']}</td><td>{_fmt(st['cp_lower'])}</td></tr>")
-    out.append("</tbody></table>")
+        ms = [m for m in names if m in h["metrics"]] or names
+        for i, m in enumerate(ms):
+            r = h["metrics"].get(m, {})
+            lo, hi = r.get("delta_lo"), r.get("delta_hi")
+            if isinstance(lo, float) and isinstance(hi, float) and math.isfinite(lo) and math.isfinite(hi):
+                word = "lower" if hi < 0 else ("higher" if lo > 0 else "no clear difference")
+            else:
+                word = ""
+            first = i == 0
+            lead = (f"<tr data-heldout-task='{p['task_id']}'><td rowspan='{len(ms)}'>task {p['task_id']}</td>"
+                    if first else "<tr>")
+            tail = (f"<td rowspan='{len(ms)}'>{st['design']} of {st['of']}</td>"
+                    f"<td rowspan='{len(ms)}'>{_fmt(st['cp_lower'], 3)}</td>" if first else "")
+            out.append(lead + f"<td class='k'>{e(m)}</td><td data-train='{e(m)}'>{_fmt(r.get('train'), 4)}</td>"
+                       f"<td data-heldout='{e(m)}'>{_fmt(r.get('heldout'), 4)}</td>"
+                       f"<td>{_fmt(r.get('baseline'), 4)}</td>"
+                       f"<td data-delta='{e(m)}'>{_fmt(r.get('delta'), 3)} [{_fmt(lo, 3)}, {_fmt(hi, 3)}]</td>"
+                       f"<td>{_pct(r.get('rel_pct'))} [{_pct(r.get('rel_lo_pct'))}, {_pct(r.get('rel_hi_pct'))}]</td>"
+                       f"<td class='k'>{word}</td>" + tail + "</tr>")
+    out.append("</tbody></table></div>")
     try:
         from vtvl.study.export import select_point
         from vtvl.study.heldout import export_verdict
@@ -284,7 +303,8 @@ def _heldout_section(store: Store, study_id: int, front: list[dict], names: list
 
 CSS = """body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;color:#222}
 table{border-collapse:collapse;font-size:13px;margin:1em 0}td,th{border:1px solid #ccc;padding:3px 7px;text-align:right}
-th{background:#f2f2f2}td.k{text-align:left}img{max-width:100%}.note{color:#666}figure{display:inline-block;margin:.5em}"""
+th{background:#f2f2f2}td.k{text-align:left}img{max-width:100%}.note{color:#666}figure{display:inline-block;margin:.5em}
+div.wide{overflow-x:auto;max-width:100%}div.wide table{margin:0}td{white-space:nowrap}"""
 
 
 def build_report(store: Store, study_id: int, trajectories: bool = True) -> str:
@@ -325,19 +345,19 @@ def build_report(store: Store, study_id: int, trajectories: bool = True) -> str:
     if front:
         dkeys = list(dict.fromkeys(k for p in front for k in p["design"]))
         keys = {t["task_id"]: t["task_key"] for t in tasks}
-        parts.append("<table id='pareto-points'><thead><tr><th>task</th><th>task key</th>"
+        parts.append("<div class='wide'><table id='pareto-points'><thead><tr><th>task</th><th>task key</th>"
                      + "".join(f"<th>{e(m)}</th>" for m in names) + "".join(f"<th>{e(k)}</th>" for k in dkeys)
                      + "</tr></thead><tbody>")
         for p in front:
             parts.append(f"<tr id='point-{p['task_id']}' data-task-id='{p['task_id']}'><td>task {p['task_id']}</td>"
                          f"<td class='k'>{e(keys.get(p['task_id'], ''))}</td>"
-                         + "".join(f"<td data-objective='{e(m)}'>{_fmt(p['objectives'].get(m))}</td>" for m in names)
-                         + "".join(f"<td>{_fmt(p['design'].get(k))}</td>" for k in dkeys) + "</tr>")
-        parts.append("</tbody></table>")
+                         + "".join(f"<td data-objective='{e(m)}'>{_fmt(p['objectives'].get(m), 4)}</td>" for m in names)
+                         + "".join(f"<td>{_fmt(p['design'].get(k), 4)}</td>" for k in dkeys) + "</tr>")
+        parts.append("</tbody></table></div>")
         try:
             sel = select_point(store, study_id)
             parts.append(f"<p>Selected by the study's select weights: <b>task {sel['task_id']}</b> ("
-                         + ", ".join(f"{e(k)} = {_fmt(v)}" for k, v in sel["design"].items()) + ").</p>")
+                         + ", ".join(f"{e(k)} = {_fmt(v, 4)}" for k, v in sel["design"].items()) + ").</p>")
         except ValueError:
             pass
     else:
@@ -388,7 +408,7 @@ def build_report(store: Store, study_id: int, trajectories: bool = True) -> str:
     conv = _convergence_figure(tasks)
     parts.append(f"<img alt='convergence' src='{conv}'>" if conv else "<p class='note'>No task has finished.</p>")
     from vtvl.study.convergence import verdict
-    parts.append("<table id='convergence'><thead><tr><th>task</th><th>task key</th><th>state</th><th>attempts</th>"
+    parts.append("<div class='wide'><table id='convergence'><thead><tr><th>task</th><th>task key</th><th>state</th><th>attempts</th>"
                  "<th>requests</th><th>evaluations</th><th>result</th><th>gradients</th><th>projected gradient</th>"
                  "<th>tolerance</th><th>last step</th><th>verdict</th><th>error</th></tr></thead><tbody>")
     for t in tasks:
@@ -400,10 +420,10 @@ def build_report(store: Store, study_id: int, trajectories: bool = True) -> str:
                      f"<td>{t['task_id']}</td><td class='k'>{e(t['task_key'])}</td><td>{e(t['state'])}</td>"
                      f"<td>{t['attempts']}</td><td>{_fmt(opt.get('requests', ''))}</td>"
                      f"<td>{_fmt(r.get('evaluations', ''))}</td><td class='k'>{e(str(opt.get('result', '')))}</td>"
-                     f"<td>{_fmt(conv.get('gradients', ''))}</td><td>{_fmt(conv.get('projected_gradient', ''))}</td>"
-                     f"<td>{_fmt(conv.get('tolerance', ''))}</td><td>{_fmt(conv.get('last_step', ''))}</td>"
+                     f"<td>{_fmt(conv.get('gradients', ''))}</td><td>{_fmt(conv.get('projected_gradient', ''), 3)}</td>"
+                     f"<td>{_fmt(conv.get('tolerance', ''), 3)}</td><td>{_fmt(conv.get('last_step', ''), 3)}</td>"
                      f"<td class='k'>{e(v)}</td><td class='k'>{e(t.get('error') or '')}</td></tr>")
-    parts.append("</tbody></table>")
+    parts.append("</tbody></table></div>")
 
     # trajectories of the best point per objective
     parts.append("<h2>Trajectories: best point per objective</h2>")
