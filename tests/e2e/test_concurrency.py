@@ -47,6 +47,13 @@ def test_eight_workers_claiming_at_once_run_every_task_exactly_once(tmp_path):
     run_worker_inline(ref_db)
     n, distinct = store._conn().execute("SELECT COUNT(*), COUNT(DISTINCT eval_key) FROM evaluations").fetchone()
     assert n == distinct == Store(ref_db).count_evaluations(rsid)
+    # and each task took the optimizer's path it takes alone: no evaluation of one worker's task was lost to
+    # another's stop (a finished task's late heartbeat once stopped the next task's evaluations)
+    ref = {t["task_key"]: t["result"] for t in Store(ref_db).tasks(rsid)}
+    for t in tasks:
+        r = t["result"]
+        assert (r["history"], r["z"], r["evaluations"]) == (ref[t["task_key"]]["history"], ref[t["task_key"]]["z"],
+                                                            ref[t["task_key"]]["evaluations"]), t["task_key"]
 
 
 def test_sigterm_gives_the_lease_back_without_spending_an_attempt(tmp_path):
