@@ -117,7 +117,10 @@ def test_heldout_columns_agree_with_an_independent_reflight(tmp_path, local):
     want = []
     for p in store.pareto_points(sid):
         for m, r in p["heldout"]["metrics"].items():
-            want.append((m, "lower" if r["delta_hi"] < 0 else "higher" if r["delta_lo"] > 0 else "no clear difference"))
+            lo, hi = r["delta_lo"], r["delta_hi"]
+            known = lo is not None and hi is not None and np.isfinite(lo) and np.isfinite(hi)
+            want.append((m, "n/a" if not known else "lower" if hi < 0 else "higher" if lo > 0
+                         else "no clear difference"))
     assert sorted(words) == sorted(want) and len(want) >= 2
     # the held-out map: each optimum's open marker sits at its held-out means, the star at the baseline's
     names = [o["metric"] for o in PID["objectives"]]

@@ -176,3 +176,49 @@ def test_a_late_stop_from_a_finished_task_does_not_reach_the_next_task_on_the_sa
         r = by_key[out.result["task_key"]]
         assert out.result["history"] == r["history"] and out.result["z"] == r["z"]
     assert store.count_evaluations(sid) == ref.count_evaluations(rsid)
+
+
+def test_retire_waits_for_a_stop_under_way_and_a_retired_guard_stops_nothing():
+    """The window the test above cannot hit: a stop on the heartbeat thread already inside the executor's
+    stop() when the runner retires the guard. retire() returns only after that stop is through (the next
+    task's run then clears it); after retire() no stop reaches the executor. A signal handler asking for a
+    stop on the thread that holds the guard's lock does not deadlock (the lock is re-entrant)."""
+    import threading
+    import time as _time
+
+    from vtvl.study.lifecycle import GuardedExecutor
+
+    class Inner:
+        workers = 1
+
+        def __init__(self):
+            self.entered, self.release, self.stops = threading.Event(), threading.Event(), 0
+
+        def stop(self):
+            self.stops += 1
+            self.entered.set()
+            assert self.release.wait(10)
+
+    inner = Inner()
+    guard = GuardedExecutor(inner, lambda force=False: None)
+    stopper = threading.Thread(target=guard.request_stop, args=("lease lost",))
+    stopper.start()
+    assert inner.entered.wait(10)
+    retired = threading.Event()
+    retirer = threading.Thread(target=lambda: (guard.retire(), retired.set()))
+    retirer.start()
+    _time.sleep(0.2)
+    assert not retired.is_set(), "retire() returned while a stop was still reaching the executor"
+    inner.release.set()
+    stopper.join(10)
+    retirer.join(10)
+    assert retired.is_set() and inner.stops == 1 and guard.stopped == "lease lost"
+    guard.request_stop("shutdown")  # late: ignored
+    assert inner.stops == 1
+    # re-entrant: a stop asked while this thread holds the lock (a signal handler during retire()) returns
+    inner2 = Inner()
+    inner2.release.set()
+    g2 = GuardedExecutor(inner2, lambda force=False: None)
+    with g2._lock:
+        g2.request_stop("shutdown")
+    assert inner2.stops == 1

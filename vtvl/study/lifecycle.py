@@ -65,7 +65,7 @@ class GuardedExecutor:
         self.time_limit_s = time_limit_s
         self.stopped: Optional[str] = None
         self.cut_short: Optional[str] = None  # the error of an evaluation the stop ended under way
-        self._lock = threading.Lock()
+        self._lock = threading.RLock()  # re-entrant: a signal handler may ask for a stop on the thread that holds it
         self._retired = False
 
     def retire(self) -> None:
@@ -292,7 +292,8 @@ class TaskRunner:
             beat.stop.set()
             guard.retire()  # a late watch() on the heartbeat thread cannot stop the next task's evaluations
             self.guard = None
-            beat.join(timeout=self.lease_s)  # its store connection closed; it ends at its next wait
+            # it ends at its next wait; a watch() blocked on a busy database is given up on after its busy timeout
+            beat.join(timeout=max(0.0, min(self.lease_s, store.timeout_s + self.watch_s)))
         if not out.done and emit is not None:
             emit({"event": "task_stopped", "study_id": sid, "task_id": tid, "task_key": task["task_key"],
                   "state": out.state, "reason": out.reason})

@@ -62,6 +62,22 @@ def _pct(x) -> str:
     return "nan" if isinstance(x, float) else ""
 
 
+def _finite(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _interval(lo, hi, fmt) -> str:
+    """' [lo, hi]', or nothing when neither bound is known."""
+    return f" [{fmt(lo)}, {fmt(hi)}]" if _finite(lo) or _finite(hi) else ""
+
+
+def _interval_word(lo, hi) -> str:
+    """Where a 95 % interval of design - baseline lies: 'lower', 'higher', 'no clear difference', or 'n/a'."""
+    if not (_finite(lo) and _finite(hi)):
+        return "n/a"
+    return "lower" if hi < 0 else ("higher" if lo > 0 else "no clear difference")
+
+
 def _pareto_figures(names: list[str], all_points: list[dict]) -> list[tuple[str, str]]:
     plt = _plt()
     out = []
@@ -273,10 +289,7 @@ def _heldout_section(store: Store, study_id: int, front: list[dict], names: list
         for i, m in enumerate(ms):
             r = h["metrics"].get(m, {})
             lo, hi = r.get("delta_lo"), r.get("delta_hi")
-            if isinstance(lo, float) and isinstance(hi, float) and math.isfinite(lo) and math.isfinite(hi):
-                word = "lower" if hi < 0 else ("higher" if lo > 0 else "no clear difference")
-            else:
-                word = ""
+            word = _interval_word(lo, hi)
             first = i == 0
             lead = (f"<tr data-heldout-task='{p['task_id']}'><td rowspan='{len(ms)}'>task {p['task_id']}</td>"
                     if first else "<tr>")
@@ -285,8 +298,9 @@ def _heldout_section(store: Store, study_id: int, front: list[dict], names: list
             out.append(lead + f"<td class='k'>{e(m)}</td><td data-train='{e(m)}'>{_fmt(r.get('train'), 4)}</td>"
                        f"<td data-heldout='{e(m)}'>{_fmt(r.get('heldout'), 4)}</td>"
                        f"<td>{_fmt(r.get('baseline'), 4)}</td>"
-                       f"<td data-delta='{e(m)}'>{_fmt(r.get('delta'), 3)} [{_fmt(lo, 3)}, {_fmt(hi, 3)}]</td>"
-                       f"<td>{_pct(r.get('rel_pct'))} [{_pct(r.get('rel_lo_pct'))}, {_pct(r.get('rel_hi_pct'))}]</td>"
+                       f"<td data-delta='{e(m)}'>{_fmt(r.get('delta'), 3)}{_interval(lo, hi, lambda x: _fmt(x, 3))}</td>"
+                       f"<td>{_pct(r.get('rel_pct'))}"
+                       f"{_interval(r.get('rel_lo_pct'), r.get('rel_hi_pct'), _pct)}</td>"
                        f"<td class='k'>{word}</td>" + tail + "</tr>")
     out.append("</tbody></table></div>")
     try:
@@ -304,7 +318,7 @@ def _heldout_section(store: Store, study_id: int, front: list[dict], names: list
 CSS = """body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;color:#222}
 table{border-collapse:collapse;font-size:13px;margin:1em 0}td,th{border:1px solid #ccc;padding:3px 7px;text-align:right}
 th{background:#f2f2f2}td.k{text-align:left}img{max-width:100%}.note{color:#666}figure{display:inline-block;margin:.5em}
-div.wide{overflow-x:auto;max-width:100%}div.wide table{margin:0}td{white-space:nowrap}"""
+div.wide{overflow-x:auto;max-width:100%}div.wide table{margin:0}td{white-space:nowrap}td.k{white-space:normal}"""
 
 
 def build_report(store: Store, study_id: int, trajectories: bool = True) -> str:
