@@ -100,3 +100,26 @@ def test_no_module_imports_the_cli():
             continue
         assert "vtvl.cli" not in _imported_modules(path), f"{path.relative_to(REPO)} imports vtvl.cli"
     assert vtvl.__name__ == "vtvl"
+
+
+def test_no_tracked_file_holds_a_merge_conflict_marker():
+    """A conflict resolved by hand once left its markers in the README's architecture section unseen."""
+    import re
+    import subprocess
+    try:
+        out = subprocess.run(["git", "ls-files", "-z"], cwd=REPO, capture_output=True, check=True).stdout
+        files = [REPO / f for f in out.decode().split("\0") if f]
+    except (OSError, subprocess.CalledProcessError):  # not a git checkout (an unpacked sdist): the text files
+        files = [p for ext in ("md", "py", "cpp", "hpp", "h", "json", "toml", "txt", "js", "html", "css", "sql")
+                 for p in REPO.rglob(f"*.{ext}") if ".venv" not in p.parts and "build" not in p.parts]
+    marker = re.compile(rb"^(<{7} |>{7} |={7}$)", re.M)
+    bad = []
+    for f in files:
+        if not f.is_file() or f.stat().st_size > 5_000_000:
+            continue
+        data = f.read_bytes()
+        if b"\0" in data[:8192]:
+            continue  # binary
+        if marker.search(data):
+            bad.append(str(f.relative_to(REPO)))
+    assert len(files) > 100 and bad == [], bad
