@@ -131,7 +131,9 @@ class Worker:
             self.tasks_done += 1 if out.done else 0
             r = out.result
             self.say(f"task {tid} {'complete' if out.done else 'finished after its lease was lost'}: "
-                     f"objective {r['objective']:.6g}, {r['run']['computed']} evaluations computed")
+                     f"objective {r['objective']:.6g}, {r['run']['computed']} evaluations computed"
+                     + (f", {r['run']['lost']} lost (the executor failed them: taken as failed designs in this run, "
+                        "not stored)" if r["run"].get("lost") else ""))
         else:
             self.say(f"task {tid} {out.state} ({out.reason})"
                      + (f"; an evaluation under way ended: {out.cut_short.splitlines()[0]}" if out.cut_short

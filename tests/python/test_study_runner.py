@@ -66,6 +66,26 @@ def test_failed_and_diverged_evaluations_are_infeasible_not_fatal(tmp_path, loca
     assert all(e["error"] for e in bad)
 
 
+def test_evaluations_a_dead_process_lost_are_counted_on_the_task_and_not_stored(tmp_path, local):
+    """The simulator's process dies for x > 0.9 (os._exit, a segfault's stand-in): the pool breaks, the
+    batch's unfinished evaluations come back lost. They are failed designs for this run only (not stored,
+    so a later run computes them), the pool is rebuilt, the task goes on, and its result counts them."""
+    store = Store(tmp_path / "crash.db")
+    doc = rosenbrock(evaluator="vtvl.study.analytic:rosenbrock_crashing", constraints=[])
+    doc["variables"][0]["initial"], doc["variables"][1]["initial"] = 0.0, 0.0
+    doc["optimizer"] = {"max_evaluations": 40, "ftol_rel": 1e-8, "xtol_rel": 1e-8, "fd_step": 1e-6}
+    sid, _ = create_study(store, doc)
+    summary = run_study(store, sid, local)
+    assert summary["tasks"]["complete"] == 1
+    r = store.tasks(sid)[0]["result"]
+    assert r["run"]["lost"] > 0, "the optimizer reached x > 0.9 (the unconstrained optimum is (1, 1))"
+    assert r["feasible"] and r["design"]["x"] <= 0.9
+    stored = store.evaluations(sid)
+    assert stored and all(e["status"] == "ok" for e in stored)
+    assert not [e for e in stored if e["design"]["x"] > 0.9], "a crashed evaluation was stored"
+    assert r["run"]["computed"] == len(stored)  # one task: each evaluation it computed stored once, none lost
+
+
 def test_pareto_set_of_two_quadratics_is_non_dominated(tmp_path, local):
     doc = rosenbrock(evaluator="vtvl.study.analytic:two_quadratics", constraints=[],
                      objectives=[{"metric": "f1"}, {"metric": "f2"}])

@@ -54,6 +54,16 @@ def rosenbrock_failing(case: dict, seed: int) -> dict:
     return {"f": float("nan") if y > 1.1 else f, "g": x * x + y * y, "stable": True}
 
 
+def rosenbrock_crashing(case: dict, seed: int) -> dict:
+    """Rosenbrock whose "simulator" kills its own process for x > 0.9 (a segfault's stand-in): only for a
+    process-pool executor, where the evaluation comes back lost (never inline: it would end the caller)."""
+    _hooks(case, seed)
+    x, y = case["design"]["x"], case["design"]["y"]
+    if x > 0.9:
+        os._exit(70)
+    return {"f": (1 - x) ** 2 + 100 * (y - x * x) ** 2, "g": x * x + y * y, "stable": True}
+
+
 def two_quadratics(case: dict, seed: int) -> dict:
     """Two objectives f1 = x^2 + y^2, f2 = (x - 1)^2 + y^2: the Pareto set is y = 0, x in [0, 1],
     the front f2 = (1 - sqrt(f1))^2; `seed` adds a zero-mean offset over seeds {0, 1}."""

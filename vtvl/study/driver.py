@@ -133,6 +133,6 @@ def solve_task(rs: ResolvedStudy, task: dict, store: Store, executor,
         "objective_se": res.objective_se, "convergence": conv, "heldout": held,
         "noise": [{k: v for k, v in d.items() if k != "levels"} for d in problem.noise],
         "evaluations": len(problem.keys_seen), "seeds": problem.seeds, "history": problem.history,
-        "run": {"computed": problem.computed, "wall_time_s": time.perf_counter() - t0},
+        "run": {"computed": problem.computed, "lost": problem.lost, "wall_time_s": time.perf_counter() - t0},
     }
     return Solved(result, res)

@@ -100,6 +100,7 @@ class TaskProblem:
         self.requests = 0
         self.keys_seen: set[str] = set()
         self.computed = 0
+        self.lost = 0  # evaluations the executor lost (a dead process, a failed host): not stored
         self.best: Optional[tuple[float, np.ndarray, DesignResult]] = None
         self.history: list[dict] = []
         names = [o.metric for o in self.study.objectives]
@@ -180,13 +181,15 @@ class TaskProblem:
         self._emit({"event": "batch", "points": len(designs), "evaluations": len(jobs), "cached": len(jobs) - len(todo)})
         for rec in self.executor.run(todo):
             job = jobs[rec["key"]]
-            if not rec.get("lost"):
+            if rec.get("lost"):
+                self.lost += 1  # a failed design for this run only; a later run computes it
+            else:
                 self.store.put_evaluation(rec["key"], study_id=self.study_id, task_id=self.task["task_id"],
                                           design=job["case"]["design"], seed=job["seed"], code_version=self.code,
                                           status=rec["status"], metrics=rec["metrics"], error=rec["error"],
                                           wall_time_s=rec["wall_time_s"], worker=rec["worker"])
+                self.computed += 1
             records[rec["key"]] = rec
-            self.computed += 1
             self.progress["done"] += 1
             self.progress["computed"] += 1
             self._emit({"event": "evaluation", "status": rec["status"]})
