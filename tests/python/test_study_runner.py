@@ -50,15 +50,21 @@ def test_slsqp_finds_the_constrained_rosenbrock_optimum(tmp_path, local):
     assert r2["objective"] == pytest.approx(0.045675, abs=1e-4)
 
 
-def test_failed_and_diverged_evaluations_are_infeasible_not_fatal(tmp_path, local):
-    store = Store(tmp_path / "f.db")
-    doc = rosenbrock(evaluator="vtvl.study.analytic:rosenbrock_failing", constraints=[])
+def _unconstrained_rosenbrock(tmp_path, executor, evaluator: str, max_evaluations: int):
+    """Rosenbrock from (0, 0) without the disc, with an analytic evaluator that fails towards (1, 1): run to
+    its one task's end; the store, the study id and the task's result."""
+    store = Store(tmp_path / f"{evaluator}.db")
+    doc = rosenbrock(evaluator=f"vtvl.study.analytic:{evaluator}", constraints=[])
     doc["variables"][0]["initial"], doc["variables"][1]["initial"] = 0.0, 0.0
-    doc["optimizer"] = {"max_evaluations": 60, "ftol_rel": 1e-8, "xtol_rel": 1e-8, "fd_step": 1e-6}
+    doc["optimizer"] = {"max_evaluations": max_evaluations, "ftol_rel": 1e-8, "xtol_rel": 1e-8, "fd_step": 1e-6}
     sid, _ = create_study(store, doc)
-    summary = run_study(store, sid, local)
+    summary = run_study(store, sid, executor)
     assert summary["tasks"]["complete"] == 1
-    r = store.tasks(sid)[0]["result"]
+    return store, sid, store.tasks(sid)[0]["result"]
+
+
+def test_failed_and_diverged_evaluations_are_infeasible_not_fatal(tmp_path, local):
+    store, sid, r = _unconstrained_rosenbrock(tmp_path, local, "rosenbrock_failing", 60)
     assert r["feasible"] and r["design"]["x"] <= 0.9 and r["design"]["y"] <= 1.1
     statuses = {e["status"] for e in store.evaluations(sid)}
     assert "ok" in statuses and statuses & {"failed", "diverged"}
@@ -70,14 +76,7 @@ def test_evaluations_a_dead_process_lost_are_counted_on_the_task_and_not_stored(
     """The simulator's process dies for x > 0.9 (os._exit, a segfault's stand-in): the pool breaks, the
     batch's unfinished evaluations come back lost. They are failed designs for this run only (not stored,
     so a later run computes them), the pool is rebuilt, the task goes on, and its result counts them."""
-    store = Store(tmp_path / "crash.db")
-    doc = rosenbrock(evaluator="vtvl.study.analytic:rosenbrock_crashing", constraints=[])
-    doc["variables"][0]["initial"], doc["variables"][1]["initial"] = 0.0, 0.0
-    doc["optimizer"] = {"max_evaluations": 40, "ftol_rel": 1e-8, "xtol_rel": 1e-8, "fd_step": 1e-6}
-    sid, _ = create_study(store, doc)
-    summary = run_study(store, sid, local)
-    assert summary["tasks"]["complete"] == 1
-    r = store.tasks(sid)[0]["result"]
+    store, sid, r = _unconstrained_rosenbrock(tmp_path, local, "rosenbrock_crashing", 40)
     assert r["run"]["lost"] > 0, "the optimizer reached x > 0.9 (the unconstrained optimum is (1, 1))"
     assert r["feasible"] and r["design"]["x"] <= 0.9
     stored = store.evaluations(sid)
