@@ -18,7 +18,7 @@ from __future__ import annotations
 from collections import OrderedDict
 from typing import Optional
 
-from vtvl.service.models import finite
+from vtvl.study.model import json_safe
 from vtvl.study.model import DEFAULT_EVALUATOR, canonical_json
 from vtvl.study.store import Store
 
@@ -78,7 +78,7 @@ def designs_payload(store: Store, study_id: int) -> dict:
         o["task_ids"].append(p["task_id"])
         o["figures"].update(heldout_figures(p, names))
         o["convergence"].append(p.get("convergence"))
-    return finite({
+    return json_safe({
         "study_id": study_id, "objectives": names, "variables": variables, "integer_variables": integers,
         "color_by": integers[0] if integers else None, "seeds": seeds, "seed_metrics": seed_metrics,
         "count": len(rows), "evaluations_stored": int(store.study_row(study_id).get("evaluations_stored") or 0),

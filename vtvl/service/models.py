@@ -1,7 +1,7 @@
 """Response schemas of the REST API (one family per resource).
 
 One policy for non-finite numbers in every JSON response, event streams
-included: they are sent as ``null`` (:func:`finite`); the store alone keeps
+included: they are sent as ``null`` (:func:`vtvl.study.model.json_safe`); the store alone keeps
 them tagged, for an exact round trip.
 """
 from __future__ import annotations
@@ -10,12 +10,8 @@ from typing import Any, Literal, Optional
 
 from pydantic import BaseModel, Field
 
-from vtvl.study.model import json_safe
 
 State = Literal["pending", "running", "complete", "failed", "cancelled"]
-
-
-finite = json_safe  # responses never carry NaN (the studies' one JSON-safe rule)
 
 
 class TaskCounts(BaseModel):

@@ -57,7 +57,7 @@ def _fmt(x, digits: int = 6) -> str:
 
 def _pct(x) -> str:
     """A percentage to one decimal, signed (a change against the baseline)."""
-    if isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x):
+    if _finite(x):
         return f"{x:+.1f} %"
     return "nan" if isinstance(x, float) else ""
 

@@ -13,7 +13,8 @@ from starlette.concurrency import run_in_threadpool
 
 from vtvl.service.auth import CurrentPrincipal, Principal
 from vtvl.service.deps import ConfigDep, DesignsDep, StoreDep
-from vtvl.service.models import DesignFiles, Designs, FlightJob, finite
+from vtvl.service.models import DesignFiles, Designs, FlightJob
+from vtvl.study.model import json_safe
 from vtvl.service.routes.studies import AUTH, NOT_FOUND, StudyId, _study_row
 from vtvl.study.store import Store
 
@@ -88,7 +89,7 @@ async def design_flight(store: StoreDep, cfg: ConfigDep, cache: DesignsDep, stud
         if store.flight_state(job["job_id"]) not in ("pending", "running"):
             job = await run_in_threadpool(store.flight_job, job["job_id"])
     out = FlightJob(job_id=job["job_id"], study_id=study_id, design_key=key, seed=job["seed"], state=job["state"],
-                    error=job.get("error"), result=finite(job.get("result")))
+                    error=job.get("error"), result=json_safe(job.get("result")))
     return Response(out.model_dump_json(), media_type="application/json",
                     status_code=202 if job["state"] in ("pending", "running") else 200)
 

@@ -17,7 +17,8 @@ from vtvl.service.auth import CurrentPrincipal, CurrentSubmitter, Principal
 from vtvl.service.config import ServiceConfig
 from vtvl.service.deps import ConfigDep, RelayDep, ReportsDep, StoreDep
 from vtvl.service.models import (Cancelled, ParetoJson, ProgressSummary, State, StudyCreated, StudyDetail, StudyPage,
-                                 StudySummary, TaskCounts, TaskList, TaskRow, finite)
+                                 StudySummary, TaskCounts, TaskList, TaskRow)
+from vtvl.study.model import json_safe
 from vtvl.study.store import TERMINAL_EVENTS, Store, public_state
 from vtvl.study.views import running_tasks, time_left
 
@@ -183,7 +184,7 @@ async def get_study(store: StoreDep, study_id: StudyId, who: CurrentPrincipal) -
     # On the event loop, no thread hop: the read is a few indexed queries whatever the study's size
     # (vtvl.study.views), and a WAL reader never waits for a writer.
     from vtvl.study.views import study_view
-    view = finite(study_view(store, _study_row(store, study_id, who)))
+    view = json_safe(study_view(store, _study_row(store, study_id, who)))
     return Response(StudyDetail(**view, links=_links(study_id)).model_dump_json(), media_type="application/json")
 
 
@@ -207,7 +208,7 @@ def study_tasks(store: StoreDep, study_id: StudyId, who: CurrentPrincipal) -> Re
             d = ev["data"] if ev else {}
             row.update(requests=d.get("iteration"), evaluations=d.get("evaluations_done"),
                        objective=d.get("best_objective"))
-        items.append(TaskRow(**finite(row)))
+        items.append(TaskRow(**json_safe(row)))
     return Response(TaskList(study_id=study_id, items=items).model_dump_json(), media_type="application/json")
 
 
@@ -232,7 +233,7 @@ def _sse(ev: dict, extra: Optional[dict] = None) -> bytes:
     data = dict(ev["data"])
     if extra:
         data.update(extra)
-    text = json.dumps(finite(data), allow_nan=False, sort_keys=True)  # non-finite as null, as every response
+    text = json.dumps(json_safe(data), allow_nan=False, sort_keys=True)  # non-finite as null, as every response
     return f"id: {ev['event_id']}\nevent: {ev['kind']}\ndata: {text}\n\n".encode()
 
 
@@ -365,7 +366,7 @@ def pareto_json(store: StoreDep, study_id: StudyId, who: CurrentPrincipal, all: 
         from vtvl.study.heldout import export_verdict
         v = export_verdict(front, select_point(store, study_id)["task_id"])
         ev = {k: v[k] for k in ("export", "reason", "better", "worse", "alpha")}
-    return ParetoJson.model_validate(finite({
+    return ParetoJson.model_validate(json_safe({
         "study_id": study_id, "objectives": names,
         "points": [{**{k: p[k] for k in ("task_id", "design", "objectives", "constraints", "reported", "feasible",
                                          "dominated", "heldout", "convergence")},
